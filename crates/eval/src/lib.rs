@@ -1,0 +1,1 @@
+//! noniso-eval (under construction).

@@ -1,0 +1,1 @@
+//! noniso-gw (under construction).

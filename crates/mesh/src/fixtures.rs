@@ -1,0 +1,1 @@
+//! Generated test meshes with analytic ground truth.

@@ -1,0 +1,1 @@
+//! Surface sampling: area-weighted random points and farthest-point sampling.

@@ -1,0 +1,1 @@
+//! noniso-project (under construction).

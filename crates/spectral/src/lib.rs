@@ -1,0 +1,1 @@
+//! noniso-spectral (under construction).
