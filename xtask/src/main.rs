@@ -1,1 +1,35 @@
-fn main() {}
+//! `cargo xtask`: data checks, the integration suite, benchmarks and reproductions.
+
+mod data;
+mod pyenv;
+
+use std::process::ExitCode;
+
+const USAGE: &str = "usage: cargo xtask <command>
+
+commands:
+  ci                 what .ci/run does: fmt check, clippy, tests, quick real-data checks
+  data check         load and validate every mesh under the data directory, print a table
+  suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
+  bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
+
+data directory: $NONISO_DATA, default ../shared/data (relative to the workspace root)";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let res = match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
+        ["data", "check", rest @ ..] => data::check(rest),
+        ["-h"] | ["--help"] | ["help"] | [] => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        _ => Err(format!("unknown command {:?}\n\n{USAGE}", args.join(" "))),
+    };
+    match res {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,1 +1,25 @@
-//! noniso-gw (under construction).
+//! # noniso-gw
+//!
+//! The metric alignment layer of GWCNN (thesis ch. 5, Ezuz, Solomon, Kim & Ben-Chen 2017):
+//! Sinkhorn projection and entropic Gromov–Wasserstein (Solomon et al. 2016, Alg. C.1), the
+//! gradient of a loss of the plan with respect to the target metric D0 by implicit
+//! differentiation (App. C), the "shapes to images" preprocessing of §5.2.2 and Siamese metric
+//! learning with the hinge loss (5.3).
+
+pub mod dense;
+pub mod error;
+pub mod sinkhorn;
+
+pub use dense::ColMat;
+pub use error::{GwError, Result};
+pub use sinkhorn::{
+    SinkhornInfo, SinkhornOptions, SinkhornResult, sinkhorn_projection, sinkhorn_projection_plain,
+};
+pub mod gradient;
+pub mod gw;
+
+pub use gradient::{BackwardInfo, GwGradient};
+pub use gw::{
+    GwInfo, GwIteration, GwOptions, GwProblem, GwResult, GwStart, GwTape, entropic_gw,
+    entropic_gw_taped,
+};

@@ -15,12 +15,17 @@ pub struct RepairLog {
     pub vertex_remap: Vec<Option<u32>>,
     /// Original indices of the faces that were dropped (duplicates).
     pub removed_faces: Vec<u32>,
+    /// Vertices added by splitting non-manifold vertices: (new index before any unreferenced
+    /// vertex removal, original vertex).
+    pub split_vertices: Vec<(u32, u32)>,
 }
 
 impl RepairLog {
     /// True when nothing was changed.
     pub fn is_empty(&self) -> bool {
-        self.removed_vertices.is_empty() && self.removed_faces.is_empty()
+        self.removed_vertices.is_empty()
+            && self.removed_faces.is_empty()
+            && self.split_vertices.is_empty()
     }
 }
 
@@ -111,6 +116,27 @@ impl TriMesh {
                     }
                 }
                 faces_u = kept;
+            }
+            if !report.non_manifold_vertices.is_empty() {
+                let topo = Topology::build(vertices.len(), &faces_u);
+                let nm = crate::validate::non_manifold_vertices(vertices.len(), &faces_u, &topo);
+                for v in nm {
+                    let (fan, count) = crate::validate::vertex_fans(v, &faces_u, &topo);
+                    let first_new = vertices.len() as u32;
+                    for k in 1..count {
+                        vertices.push(vertices[v as usize]);
+                        log.split_vertices.push((first_new + k as u32 - 1, v));
+                    }
+                    for (i, &f) in topo.vertex_faces.of(v as usize).iter().enumerate() {
+                        if fan[i] > 0 {
+                            for x in faces_u[f as usize].iter_mut() {
+                                if *x == v {
+                                    *x = first_new + fan[i] as u32 - 1;
+                                }
+                            }
+                        }
+                    }
+                }
             }
             let mut referenced = vec![false; vertices.len()];
             for t in &faces_u {

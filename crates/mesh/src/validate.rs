@@ -12,7 +12,9 @@ pub const REPORT_LIMIT: usize = 32;
 #[derive(Debug, Clone)]
 #[non_exhaustive]
 pub struct MeshOptions {
-    /// Drop unreferenced vertices (with an index remap) and duplicate faces instead of failing.
+    /// Repair instead of failing: drop duplicate faces, split non-manifold ("bow-tie") vertices
+    /// into one copy per fan (copies appended after the original vertices, so original indices
+    /// keep their meaning), then drop unreferenced vertices (with an index remap).
     pub repair: bool,
     /// Accept meshes with more than one connected component (they are always reported).
     pub allow_multiple_components: bool,
@@ -40,6 +42,26 @@ impl MeshOptions {
             repair: true,
             ..Self::default()
         }
+    }
+    /// Sets [`MeshOptions::repair`].
+    pub fn with_repair(mut self, on: bool) -> Self {
+        self.repair = on;
+        self
+    }
+    /// Sets [`MeshOptions::allow_multiple_components`].
+    pub fn with_multiple_components(mut self, on: bool) -> Self {
+        self.allow_multiple_components = on;
+        self
+    }
+    /// Sets [`MeshOptions::allow_inconsistent_orientation`].
+    pub fn with_inconsistent_orientation(mut self, on: bool) -> Self {
+        self.allow_inconsistent_orientation = on;
+        self
+    }
+    /// Sets [`MeshOptions::zero_area_rel`].
+    pub fn with_zero_area_rel(mut self, rel: f64) -> Self {
+        self.zero_area_rel = rel;
+        self
     }
 }
 
@@ -139,6 +161,7 @@ impl ValidationReport {
         let diag2 = bbox_diag2(vertices);
         let mut referenced = vec![false; n];
         let mut good_faces = Vec::with_capacity(faces_u.len());
+        let mut good_idx = Vec::with_capacity(faces_u.len());
         for (f, t) in faces_u.iter().enumerate() {
             for &v in t {
                 referenced[v as usize] = true;
@@ -156,6 +179,7 @@ impl ValidationReport {
                 r.zero_area_faces.push(f as u32);
             }
             good_faces.push(*t);
+            good_idx.push(f);
         }
         for (v, &is_ref) in referenced.iter().enumerate() {
             if !is_ref {
@@ -173,11 +197,21 @@ impl ValidationReport {
             })
             .collect();
         keyed.sort_unstable();
+        let mut is_dup = vec![false; faces_u.len()];
         for w in keyed.windows(2) {
             if w[0].0 == w[1].0 {
                 r.duplicate_faces.push((w[1].1, w[0].1));
+                is_dup[w[1].1 as usize] = true;
             }
         }
+        // Topology is checked on the faces that remain once duplicates are dropped, so a
+        // duplicate is reported once, as a duplicate, and not again as non-manifold edges.
+        let good_faces: Vec<[u32; 3]> = good_faces
+            .into_iter()
+            .zip(good_idx)
+            .filter(|(_, f)| !is_dup[*f])
+            .map(|(t, _)| t)
+            .collect();
         if !r.degenerate_faces.is_empty() {
             return r;
         }
@@ -231,7 +265,11 @@ impl ValidationReport {
             .problems()
             .into_iter()
             .filter(|(name, _)| {
-                !(opts.repair && (*name == "unreferenced vertices" || *name == "duplicate faces"))
+                !(opts.repair
+                    && matches!(
+                        *name,
+                        "unreferenced vertices" | "duplicate faces" | "non-manifold vertices"
+                    ))
                     && !(opts.allow_inconsistent_orientation
                         && *name == "inconsistently oriented edges")
             })
@@ -312,36 +350,47 @@ fn bbox_diag2(v: &[[f64; 3]]) -> f64 {
 
 /// Vertices whose star is not a single edge-connected fan.
 pub(crate) fn non_manifold_vertices(n: usize, faces: &[[u32; 3]], topo: &Topology) -> Vec<u32> {
-    let mut out = Vec::new();
-    for v in 0..n {
-        let fs = topo.vertex_faces.of(v);
-        if fs.len() <= 1 {
-            continue;
+    (0..n)
+        .filter(|&v| vertex_fans(v as u32, faces, topo).1 > 1)
+        .map(|v| v as u32)
+        .collect()
+}
+
+/// Splits the faces around vertex `v` into edge-connected fans: returns the fan id of each face
+/// in `topo.vertex_faces.of(v)` (ids 0..count, in order of first appearance) and the count.
+pub(crate) fn vertex_fans(v: u32, faces: &[[u32; 3]], topo: &Topology) -> (Vec<usize>, usize) {
+    let fs = topo.vertex_faces.of(v as usize);
+    if fs.len() <= 1 {
+        return (vec![0; fs.len()], fs.len());
+    }
+    let mut parent: Vec<usize> = (0..fs.len()).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
         }
-        // Union faces of the star that share an edge through v.
-        let mut parent: Vec<usize> = (0..fs.len()).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
+        x
+    }
+    for i in 0..fs.len() {
+        let ti = faces[fs[i] as usize];
+        for j in (i + 1)..fs.len() {
+            let tj = faces[fs[j] as usize];
+            if ti.iter().any(|&x| x != v && tj.contains(&x)) {
+                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+                parent[a] = b;
             }
-            x
-        }
-        for i in 0..fs.len() {
-            let ti = faces[fs[i] as usize];
-            for j in (i + 1)..fs.len() {
-                let tj = faces[fs[j] as usize];
-                let shared = ti.iter().filter(|&&x| x != v as u32 && tj.contains(&x)).count();
-                if shared > 0 {
-                    let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-                    parent[a] = b;
-                }
-            }
-        }
-        let roots = (0..fs.len()).filter(|&i| find(&mut parent, i) == i).count();
-        if roots > 1 {
-            out.push(v as u32);
         }
     }
-    out
+    let mut id = vec![usize::MAX; fs.len()];
+    let mut out = vec![0; fs.len()];
+    let mut count = 0;
+    for i in 0..fs.len() {
+        let r = find(&mut parent, i);
+        if id[r] == usize::MAX {
+            id[r] = count;
+            count += 1;
+        }
+        out[i] = id[r];
+    }
+    (out, count)
 }

@@ -1,1 +1,177 @@
-//! Mesh file I/O.
+//! Mesh and array file I/O: OBJ, OFF, PLY (ascii, binary little/big endian) and glTF/GLB
+//! readers; OBJ, OFF and PLY writers; NumPy `.npy`/`.npz`. Every write is atomic.
+
+pub mod npy;
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::error::{MeshError, Result};
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, flushed and
+/// renamed over the destination, so a failure never leaves a half-written file.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| MeshError::io(path, std::io::Error::other("not a file path")))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let res = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(MeshError::io(path, e));
+    }
+    Ok(())
+}
+
+pub mod gltf;
+pub mod obj;
+pub mod off;
+pub mod ply;
+
+use crate::trimesh::{RepairLog, TriMesh};
+use crate::validate::{MeshOptions, ValidationReport};
+
+/// Vertices and faces as read from a file, before validation (indices may be out of range).
+#[derive(Debug, Clone, Default)]
+pub struct RawMesh {
+    /// Positions.
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles (polygons already fan-triangulated), 0-based, possibly invalid.
+    pub faces: Vec<[i64; 3]>,
+}
+
+impl RawMesh {
+    /// Validation report with `opts`.
+    pub fn report(&self, opts: &MeshOptions) -> ValidationReport {
+        ValidationReport::check(&self.vertices, &self.faces, opts)
+    }
+    /// Validates into a [`TriMesh`].
+    pub fn into_mesh(self, opts: &MeshOptions) -> Result<(TriMesh, RepairLog)> {
+        TriMesh::with_options(self.vertices, &self.faces, opts)
+    }
+}
+
+/// Mesh file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// Wavefront OBJ.
+    Obj,
+    /// Object File Format.
+    Off,
+    /// Polygon File Format (ascii or binary).
+    Ply,
+    /// glTF JSON.
+    Gltf,
+    /// Binary glTF.
+    Glb,
+}
+
+impl MeshFormat {
+    /// Format from a file extension (case-insensitive).
+    pub fn from_path(path: &Path) -> Option<Self> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        Some(match ext.as_str() {
+            "obj" => MeshFormat::Obj,
+            "off" => MeshFormat::Off,
+            "ply" => MeshFormat::Ply,
+            "gltf" => MeshFormat::Gltf,
+            "glb" => MeshFormat::Glb,
+            _ => return None,
+        })
+    }
+}
+
+/// Reads the raw arrays of a mesh file (format from the extension, or sniffed from the
+/// content when the extension is unknown).
+pub fn read_raw(path: impl AsRef<Path>) -> Result<RawMesh> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|e| MeshError::io(path, e))?;
+    if bytes.is_empty() {
+        return Err(MeshError::parse(path, "empty file"));
+    }
+    let fmt = MeshFormat::from_path(path).or_else(|| sniff(&bytes));
+    let text = || {
+        std::str::from_utf8(&bytes)
+            .map_err(|e| MeshError::parse(path, format!("not a text file (invalid UTF-8 at byte {})", e.valid_up_to())))
+    };
+    match fmt {
+        Some(MeshFormat::Off) => off::parse_off(text()?, path),
+        Some(MeshFormat::Obj) => obj::parse_obj(text()?, path),
+        Some(MeshFormat::Ply) => ply::parse_ply(&bytes, path),
+        Some(MeshFormat::Gltf) | Some(MeshFormat::Glb) => gltf::parse_gltf(&bytes, path),
+        None => Err(MeshError::UnsupportedFormat {
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
+fn sniff(bytes: &[u8]) -> Option<MeshFormat> {
+    if bytes.starts_with(b"ply") {
+        Some(MeshFormat::Ply)
+    } else if bytes.starts_with(b"glTF") {
+        Some(MeshFormat::Glb)
+    } else if bytes.starts_with(b"OFF") || bytes.starts_with(b"COFF") || bytes.starts_with(b"NOFF") {
+        Some(MeshFormat::Off)
+    } else {
+        None
+    }
+}
+
+/// Reads and validates a mesh with the default (strict) options.
+pub fn read_mesh(path: impl AsRef<Path>) -> Result<TriMesh> {
+    Ok(read_mesh_with(path, &MeshOptions::default())?.0)
+}
+
+/// Reads and validates a mesh with explicit options, returning what was repaired.
+pub fn read_mesh_with(path: impl AsRef<Path>, opts: &MeshOptions) -> Result<(TriMesh, RepairLog)> {
+    let path = path.as_ref();
+    let raw = read_raw(path)?;
+    raw.into_mesh(opts).map_err(|e| match e {
+        MeshError::Invalid(r) => MeshError::Parse {
+            path: path.to_path_buf(),
+            message: format!("invalid mesh: {r}"),
+        },
+        MeshError::IndexOutOfRange { face, vertex, n_vertices } => MeshError::Parse {
+            path: path.to_path_buf(),
+            message: format!("face {face} references vertex {vertex} but the mesh has {n_vertices} vertices"),
+        },
+        MeshError::NonFinite { vertex, coords } => MeshError::Parse {
+            path: path.to_path_buf(),
+            message: format!("vertex {vertex} has a non-finite coordinate {coords:?}"),
+        },
+        MeshError::Empty { vertices, faces } => MeshError::Parse {
+            path: path.to_path_buf(),
+            message: format!("mesh is empty: {vertices} vertices, {faces} faces"),
+        },
+        other => other,
+    })
+}
+
+/// Writes a mesh atomically in the format given by the extension (.obj, .off, .ply).
+pub fn write_mesh(mesh: &TriMesh, path: impl AsRef<Path>) -> Result<()> {
+    let path = path.as_ref();
+    let bytes = match MeshFormat::from_path(path) {
+        Some(MeshFormat::Obj) => obj::to_obj(mesh.vertices(), mesh.faces(), None, None).into_bytes(),
+        Some(MeshFormat::Off) => off::to_off(mesh.vertices(), mesh.faces()).into_bytes(),
+        Some(MeshFormat::Ply) => ply::to_ply(mesh.vertices(), mesh.faces()),
+        _ => {
+            return Err(MeshError::UnsupportedFormat {
+                path: path.to_path_buf(),
+            });
+        }
+    };
+    atomic_write(path, &bytes)
+}

@@ -1,0 +1,490 @@
+//! Entropic Gromov–Wasserstein matching (Solomon, Peyré, Kim & Sra 2016, as used in thesis
+//! §5.2.2 and Alg. C.1), with an optional tape for the implicit gradient of App. C.
+//!
+//! # Iteration
+//! For i = 1..I: Z^i = (η/α) D0 [μ0] Γ^{i-1} [μ] Dᵀ + (1 − η) ln Γ^{i-1},
+//! Γ^i = Sinkhorn-Projection(exp Z^i; μ0, μ) (Alg. C.1). Γ is the `n0 × n` density of the
+//! coupling π = [μ0]Γ[μ] (see [`crate::sinkhorn`]). Both GEMMs run on faer (parallel); the
+//! working memory is a handful of `n0 × n` buffers.
+//!
+//! # Objective and relation to POT
+//! Fixed points of the η = 1 iteration are the stationary points of
+//! Σ (D0_ij − D_kl)² π_ik π_jl − 4α H(Γ), i.e. of (5.1) with entropy weight 4α (the factor
+//! comes from the quadratic's gradient, −4 D0 π Dᵀ, being absorbed into α in Alg. C.1). The same
+//! iteration is POT's `entropic_gromov_wasserstein(C1 = D0, C2 = D, p = μ0, q = μ,
+//! loss_fun = "square_loss", epsilon = 4α, solver = "PGD")`, whose plan is π. We report
+//! `gw_loss` = Σ (D0_ij − D_kl)² π_ik π_jl (POT's `gw_dist`) and the entropy H(Γ) separately.
+
+use std::time::Instant;
+
+use faer::{Mat, MatRef};
+use rayon::prelude::*;
+
+use crate::dense::{ColMat, gemm};
+use crate::error::{GwError, Result};
+use crate::sinkhorn::{
+    SinkhornInfo, SinkhornOptions, SinkhornWorkspace, check_finite, check_masses, check_opts,
+    project_in_place,
+};
+
+/// Options of the entropic GW iteration (Alg. C.1).
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct GwOptions {
+    /// Entropic regularization α of Alg. C.1; 0.005 with max-normalized distances (§5.2.2).
+    pub alpha: f64,
+    /// Step η ∈ (0, 1] of Alg. C.1 (Solomon et al. 2016); 1 gives the fixed-point iteration
+    /// Γ ← Proj(exp(D0[μ0]Γ[μ]Dᵀ/α)). Default 1.
+    pub eta: f64,
+    /// Number of outer iterations I (§5.2.2: 50 for an initial map, then 5 warm-started ones).
+    /// Default 50.
+    pub iterations: usize,
+    /// Optional early stop: finish once ‖π^i − π^{i−1}‖₁ < tol (0 = always run I iterations).
+    /// Default 0.
+    pub tol: f64,
+    /// Options of each Sinkhorn projection.
+    pub sinkhorn: SinkhornOptions,
+    /// Warm-start each projection from the previous iteration's potentials. Default true.
+    pub warm_potentials: bool,
+}
+
+impl Default for GwOptions {
+    fn default() -> Self {
+        Self {
+            alpha: 0.005,
+            eta: 1.0,
+            iterations: 50,
+            tol: 0.0,
+            sinkhorn: SinkhornOptions::default(),
+            warm_potentials: true,
+        }
+    }
+}
+
+impl GwOptions {
+    /// Default options with the given α and I.
+    pub fn with(alpha: f64, iterations: usize) -> Self {
+        Self {
+            alpha,
+            iterations,
+            ..Self::default()
+        }
+    }
+}
+
+/// A validated GW problem: target metric D0 (`n0 × n0`) with measure μ0, source metric D
+/// (`n × n`) with measure μ, Σμ0 = Σμ.
+#[derive(Debug, Clone, Copy)]
+pub struct GwProblem<'a> {
+    /// Target (canonical domain) distances D0.
+    pub d0: MatRef<'a, f64>,
+    /// Source distances D.
+    pub d: MatRef<'a, f64>,
+    /// Target measure μ0.
+    pub mu0: &'a [f64],
+    /// Source measure μ.
+    pub mu: &'a [f64],
+}
+
+impl<'a> GwProblem<'a> {
+    /// Validates shapes, finiteness, positivity of the measures and equality of the masses.
+    ///
+    /// # Errors
+    /// [`GwError::Shape`], [`GwError::NonFinite`], [`GwError::NotPositive`],
+    /// [`GwError::MassMismatch`].
+    pub fn new(
+        d0: MatRef<'a, f64>,
+        d: MatRef<'a, f64>,
+        mu0: &'a [f64],
+        mu: &'a [f64],
+    ) -> Result<Self> {
+        square("D0", d0)?;
+        square("D", d)?;
+        check_masses(mu0, mu, d0.nrows(), d.nrows())?;
+        check_finite("D0", d0)?;
+        check_finite("D", d)?;
+        Ok(Self { d0, d, mu0, mu })
+    }
+    /// n0 (target size).
+    pub fn n0(&self) -> usize {
+        self.d0.nrows()
+    }
+    /// n (source size).
+    pub fn n(&self) -> usize {
+        self.d.nrows()
+    }
+}
+
+fn square(what: &'static str, a: MatRef<'_, f64>) -> Result<()> {
+    if a.nrows() != a.ncols() || a.nrows() == 0 {
+        return Err(GwError::Shape {
+            what,
+            got: format!("{} x {}", a.nrows(), a.ncols()),
+            expected: "a non-empty square matrix".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Initial state: Γ⁰ and optionally the potentials (ln v, ln w) of a previous run.
+#[derive(Debug, Clone, Copy)]
+pub struct GwStart<'a> {
+    /// Γ⁰ (`n0 × n`, strictly positive).
+    pub gamma: MatRef<'a, f64>,
+    /// ln v of the previous projection (length n0).
+    pub log_v: Option<&'a [f64]>,
+    /// ln w of the previous projection (length n).
+    pub log_w: Option<&'a [f64]>,
+}
+
+/// Per-iteration record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GwIteration {
+    /// Report of this iteration's Sinkhorn projection.
+    pub sinkhorn: SinkhornInfo,
+    /// ‖π^i − π^{i−1}‖₁.
+    pub change: f64,
+}
+
+/// Convergence report of a GW run.
+#[derive(Debug, Clone, Default)]
+pub struct GwInfo {
+    /// Outer iterations performed.
+    pub iterations: usize,
+    /// One entry per outer iteration.
+    pub history: Vec<GwIteration>,
+    /// Total Sinkhorn sweeps.
+    pub sinkhorn_iterations: usize,
+    /// Every projection reached its marginal tolerance.
+    pub all_projections_converged: bool,
+    /// `tol > 0` and the change fell below it.
+    pub stopped_early: bool,
+    /// Wall time in seconds.
+    pub seconds: f64,
+}
+
+/// Output of [`entropic_gw`].
+#[derive(Debug, Clone)]
+pub struct GwResult {
+    /// The fuzzy map Γ^I (`n0 × n`, Γμ = 1, Γᵀμ0 = 1).
+    pub gamma: Mat<f64>,
+    /// ln v of the last projection (gauge 1ᵀv = 1ᵀw).
+    pub log_v: Vec<f64>,
+    /// ln w of the last projection.
+    pub log_w: Vec<f64>,
+    /// Σ (D0_ij − D_kl)² π_ik π_jl with π = [μ0]Γ[μ] (POT's `gw_dist`).
+    pub gw_loss: f64,
+    /// H(Γ) = −Σ Γ_ik ln Γ_ik μ0_i μ_k (§5.2.2).
+    pub entropy: f64,
+    /// Convergence report.
+    pub info: GwInfo,
+}
+
+impl GwResult {
+    /// The coupling π = [μ0] Γ [μ] (POT's `T`).
+    pub fn coupling(&self, mu0: &[f64], mu: &[f64]) -> Mat<f64> {
+        Mat::from_fn(self.gamma.nrows(), self.gamma.ncols(), |i, k| {
+            mu0[i] * self.gamma[(i, k)] * mu[k]
+        })
+    }
+}
+
+/// Record of a GW run for the backward pass of App. C: ln Γ^i for i = 0..I and the inputs.
+/// Memory: (I + 1) · n0 · n values.
+#[derive(Debug, Clone)]
+pub struct GwTape {
+    pub(crate) d0: ColMat,
+    pub(crate) d: ColMat,
+    pub(crate) mu0: Vec<f64>,
+    pub(crate) mu: Vec<f64>,
+    pub(crate) alpha: f64,
+    pub(crate) eta: f64,
+    /// ln Γ^0, …, ln Γ^I.
+    pub(crate) log_gammas: Vec<ColMat>,
+}
+
+impl GwTape {
+    /// Number of recorded outer iterations I.
+    pub fn iterations(&self) -> usize {
+        self.log_gammas.len().saturating_sub(1)
+    }
+}
+
+fn check_gw_opts(o: &GwOptions) -> Result<()> {
+    if !(o.alpha > 0.0 && o.alpha.is_finite()) {
+        return Err(GwError::Parameter {
+            name: "alpha (entropy, Alg. C.1)",
+            value: o.alpha,
+            reason: "must be finite and > 0",
+        });
+    }
+    if !(o.eta > 0.0 && o.eta <= 1.0) {
+        return Err(GwError::Parameter {
+            name: "eta (step, Alg. C.1)",
+            value: o.eta,
+            reason: "must be in (0, 1]",
+        });
+    }
+    if !(o.tol >= 0.0) {
+        return Err(GwError::Parameter {
+            name: "tol",
+            value: o.tol,
+            reason: "must be >= 0",
+        });
+    }
+    check_opts(&o.sinkhorn)
+}
+
+/// Entropic GW (Alg. C.1) from `start` (default Γ⁰ = 1/m, the product coupling).
+///
+/// # Errors
+/// Invalid options or a start of the wrong shape / with non-positive entries.
+pub fn entropic_gw(p: &GwProblem<'_>, start: Option<&GwStart<'_>>, o: &GwOptions) -> Result<GwResult> {
+    run(p, start, o, false).map(|(r, _)| r)
+}
+
+/// As [`entropic_gw`], and records the [`GwTape`] needed by [`GwTape::backward`].
+///
+/// # Errors
+/// As [`entropic_gw`].
+pub fn entropic_gw_taped(
+    p: &GwProblem<'_>,
+    start: Option<&GwStart<'_>>,
+    o: &GwOptions,
+) -> Result<(GwResult, GwTape)> {
+    run(p, start, o, true).map(|(r, t)| (r, t.expect("tape requested")))
+}
+
+/// Adds `c * (f_i + g_k)` to every entry.
+fn add_potentials(dst: &mut ColMat, f: &[f64], g: &[f64], c: f64) {
+    let n0 = dst.nrows();
+    dst.par_cols_mut().enumerate().for_each(|(k, col)| {
+        for i in 0..n0 {
+            col[i] += c * (f[i] + g[k]);
+        }
+    });
+}
+
+fn run(
+    p: &GwProblem<'_>,
+    start: Option<&GwStart<'_>>,
+    o: &GwOptions,
+    tape: bool,
+) -> Result<(GwResult, Option<GwTape>)> {
+    check_gw_opts(o)?;
+    let t0 = Instant::now();
+    let (n0, n) = (p.n0(), p.n());
+    let mass: f64 = p.mu.iter().sum();
+    // ln Γ⁰ and the warm potentials.
+    let mut log_gamma = ColMat::filled(n0, n, -mass.ln());
+    let mut f = vec![0.0; n0];
+    let mut g = vec![0.0; n];
+    if let Some(s) = start {
+        if s.gamma.nrows() != n0 || s.gamma.ncols() != n {
+            return Err(GwError::Shape {
+                what: "initial map Gamma0",
+                got: format!("{} x {}", s.gamma.nrows(), s.gamma.ncols()),
+                expected: format!("{n0} x {n}"),
+            });
+        }
+        for k in 0..n {
+            for i in 0..n0 {
+                let x = s.gamma[(i, k)];
+                if !(x > 0.0 && x.is_finite()) {
+                    return Err(GwError::NotPositive {
+                        what: "initial map Gamma0 (column-major index)",
+                        index: k * n0 + i,
+                        value: x,
+                    });
+                }
+            }
+        }
+        let lg = log_gamma.data_mut();
+        for k in 0..n {
+            for i in 0..n0 {
+                lg[k * n0 + i] = s.gamma[(i, k)].ln();
+            }
+        }
+        if let (Some(a), Some(b)) = (s.log_v, s.log_w) {
+            if a.len() != n0 || b.len() != n {
+                return Err(GwError::Shape {
+                    what: "warm-start potentials (ln v, ln w)",
+                    got: format!("({}, {})", a.len(), b.len()),
+                    expected: format!("({n0}, {n})"),
+                });
+            }
+            f.copy_from_slice(a);
+            g.copy_from_slice(b);
+        }
+    }
+    // Precomputed scaled metrics: D0[μ0] and [μ]Dᵀ.
+    let d0m = ColMat::from_ref(p.d0.as_ref());
+    let d0m = scale_cols(&d0m, p.mu0);
+    let dt = ColMat::from_ref(p.d.transpose());
+    let dm = scale_rows(&dt, p.mu);
+    let mut ws = SinkhornWorkspace::new(n0, n);
+    ws.kt
+        .data_mut()
+        .par_iter_mut()
+        .zip(log_gamma.data().par_iter())
+        .for_each(|(x, l)| *x = l.exp());
+    let mut tmp = ColMat::zeros(n0, n);
+    let mut x = ColMat::zeros(n0, n);
+    let mut z = ColMat::zeros(n0, n);
+    let mut prev = ColMat::zeros(n0, n);
+    let mut tapes: Vec<ColMat> = Vec::new();
+    if tape {
+        tapes.push(log_gamma.clone());
+    }
+    let mut info = GwInfo {
+        all_projections_converged: true,
+        ..GwInfo::default()
+    };
+    // X = D0 [μ0] Γ [μ] Dᵀ for the current Γ (in ws.kt).
+    gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
+    gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
+    let c = o.eta / o.alpha;
+    for _ in 0..o.iterations {
+        // Z = (η/α) X + (1 − η) ln Γ^{i−1}.
+        {
+            let lg = log_gamma.data();
+            let xd = x.data();
+            z.data_mut()
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(j, zj)| *zj = c * xd[j] + (1.0 - o.eta) * lg[j]);
+        }
+        prev.data_mut().copy_from_slice(ws.kt.data());
+        if !o.warm_potentials {
+            f.fill(0.0);
+            g.fill(0.0);
+        }
+        let sinfo = project_in_place(&z, p.mu0, p.mu, &mut f, &mut g, &mut ws, &o.sinkhorn);
+        // ln Γ^i = Z + f ⊕ g.
+        log_gamma.data_mut().copy_from_slice(z.data());
+        add_potentials(&mut log_gamma, &f, &g, 1.0);
+        let change = weighted_l1_diff(&ws.kt, &prev, p.mu0, p.mu);
+        info.iterations += 1;
+        info.sinkhorn_iterations += sinfo.iterations;
+        info.all_projections_converged &= sinfo.converged;
+        info.history.push(GwIteration {
+            sinkhorn: sinfo,
+            change,
+        });
+        if tape {
+            tapes.push(log_gamma.clone());
+        }
+        gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
+        gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
+        if o.tol > 0.0 && change < o.tol {
+            info.stopped_early = true;
+            break;
+        }
+    }
+    let (gw_loss, entropy) = loss_and_entropy(p, &ws.kt, &x, &log_gamma);
+    info.seconds = t0.elapsed().as_secs_f64();
+    let result = GwResult {
+        gamma: ws.kt.to_mat(),
+        log_v: f,
+        log_w: g,
+        gw_loss,
+        entropy,
+        info,
+    };
+    let tape = tape.then(|| GwTape {
+        d0: ColMat::from_ref(p.d0),
+        d: ColMat::from_ref(p.d),
+        mu0: p.mu0.to_vec(),
+        mu: p.mu.to_vec(),
+        alpha: o.alpha,
+        eta: o.eta,
+        log_gammas: tapes,
+    });
+    Ok((result, tape))
+}
+
+/// a[:, j] * s[j].
+pub(crate) fn scale_cols(a: &ColMat, s: &[f64]) -> ColMat {
+    let mut b = a.clone();
+    b.par_cols_mut().enumerate().for_each(|(j, col)| {
+        col.iter_mut().for_each(|x| *x *= s[j]);
+    });
+    b
+}
+
+/// a[i, :] * s[i].
+pub(crate) fn scale_rows(a: &ColMat, s: &[f64]) -> ColMat {
+    let mut b = a.clone();
+    b.par_cols_mut().for_each(|col| {
+        col.iter_mut().zip(s).for_each(|(x, si)| *x *= si);
+    });
+    b
+}
+
+fn weighted_l1_diff(a: &ColMat, b: &ColMat, mu0: &[f64], mu: &[f64]) -> f64 {
+    let n0 = a.nrows();
+    let per: Vec<f64> = (0..a.ncols())
+        .into_par_iter()
+        .map(|k| {
+            let (ca, cb) = (a.col(k), b.col(k));
+            let s: f64 = (0..n0).map(|i| mu0[i] * (ca[i] - cb[i]).abs()).sum();
+            s * mu[k]
+        })
+        .collect();
+    per.iter().sum()
+}
+
+/// GW loss Σ (D0_ij − D_kl)² π_ik π_jl from X = D0 π Dᵀ, and the entropy H(Γ).
+fn loss_and_entropy(p: &GwProblem<'_>, gamma: &ColMat, x: &ColMat, log_gamma: &ColMat) -> (f64, f64) {
+    let (n0, n) = (p.n0(), p.n());
+    let (mu0, mu) = (p.mu0, p.mu);
+    // Marginals of π.
+    let b: Vec<f64> = (0..n)
+        .map(|k| mu[k] * gamma.col(k).iter().zip(mu0).map(|(g, m)| g * m).sum::<f64>())
+        .collect();
+    let mut a = vec![0.0; n0];
+    for k in 0..n {
+        let col = gamma.col(k);
+        for i in 0..n0 {
+            a[i] += mu0[i] * col[i] * mu[k];
+        }
+    }
+    let quad = |d: MatRef<'_, f64>, m: &[f64]| -> f64 {
+        let nn = m.len();
+        (0..nn)
+            .into_par_iter()
+            .map(|j| {
+                let mut s = 0.0;
+                for i in 0..nn {
+                    let v = d[(i, j)];
+                    s += v * v * m[i];
+                }
+                s * m[j]
+            })
+            .collect::<Vec<_>>()
+            .iter()
+            .sum()
+    };
+    let t0 = quad(p.d0, &a);
+    let t1 = quad(p.d, &b);
+    let (cross, ent): (f64, f64) = {
+        let parts: Vec<(f64, f64)> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let (gc, xc, lc) = (gamma.col(k), x.col(k), log_gamma.col(k));
+                let mut s = 0.0;
+                let mut e = 0.0;
+                for i in 0..n0 {
+                    let pi = mu0[i] * gc[i] * mu[k];
+                    s += pi * xc[i];
+                    e -= pi * lc[i];
+                }
+                (s, e)
+            })
+            .collect();
+        parts
+            .iter()
+            .fold((0.0, 0.0), |(s, e), (a, b)| (s + a, e + b))
+    };
+    (t0 + t1 - 2.0 * cross, ent)
+}

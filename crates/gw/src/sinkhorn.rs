@@ -1,0 +1,547 @@
+//! Sinkhorn projection onto the fuzzy maps M(μ0, μ) (thesis App. C, Alg. C.1
+//! `Sinkhorn-Projection`), log-domain stabilized so that small entropies do not overflow.
+//!
+//! # Convention
+//! A fuzzy map Γ is an `n0 × n` *density* with respect to μ0 ⊗ μ: `Γ μ = 1`, `Γᵀ μ0 = 1`
+//! (§5.2.2, eq. 5.1). The coupling in the usual optimal-transport sense (what POT returns) is
+//! π = [μ0] Γ [μ], whose marginals are μ0 and μ. The projection of a kernel K is
+//! Γ = [v] K [w] with the scalings v, w of Alg. C.1, whose gauge is fixed by `1ᵀv = 1ᵀw` (C.4).
+//!
+//! # Stabilization
+//! The kernel is given by its logarithm Z = ln K. We keep log-potentials f, g and plain scalings
+//! u, z with v = e^f ⊙ u, w = e^g ⊙ z, and iterate Alg. C.1 on the stabilized kernel
+//! K̃ = exp(Z + f ⊕ g). Whenever a scaling leaves [e^-τ, e^τ] (or a sum underflows) it is absorbed
+//! into (f, g) and K̃ is rebuilt with one exact log-domain (log-sum-exp) sweep, following the
+//! absorption scheme of Schmitzer (2019). With max-normalized distances this is stable down to
+//! α = 1e-3 and below: no exponential of a large positive number is ever formed.
+
+use faer::{Mat, MatRef};
+use rayon::prelude::*;
+
+use crate::dense::ColMat;
+use crate::error::{GwError, Result};
+
+/// Columns per parallel work item; fixed so results do not depend on the thread count.
+pub(crate) const CHUNK: usize = 32;
+
+/// Options of the Sinkhorn projection (Alg. C.1 `Sinkhorn-Projection`).
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct SinkhornOptions {
+    /// Maximum number of sweeps `j` (one sweep updates v and w once). Default 20 000.
+    pub max_iters: usize,
+    /// Tolerance on the marginal violation ‖π1 − μ0‖₁ + ‖πᵀ1 − μ‖₁ of the coupling
+    /// π = [μ0]Γ[μ] (relative to the total mass). Default 1e-9.
+    pub tol: f64,
+    /// Absorption threshold τ: scalings outside [e^-τ, e^τ] are moved into the log-potentials.
+    /// Default 50.
+    pub absorb_log: f64,
+}
+
+impl Default for SinkhornOptions {
+    fn default() -> Self {
+        Self {
+            max_iters: 20_000,
+            tol: 1e-9,
+            absorb_log: 50.0,
+        }
+    }
+}
+
+/// Convergence report of one projection.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SinkhornInfo {
+    /// Sweeps performed (log-domain rebuild sweeps included).
+    pub iterations: usize,
+    /// Final marginal violation ‖π1 − μ0‖₁ + ‖πᵀ1 − μ‖₁ divided by the total mass.
+    pub marginal_error: f64,
+    /// Whether `marginal_error <= tol` was reached within `max_iters`.
+    pub converged: bool,
+    /// How many times scalings were absorbed into the log-potentials (kernel rebuilds).
+    pub absorptions: usize,
+}
+
+/// Output of [`sinkhorn_projection`].
+#[derive(Debug, Clone)]
+pub struct SinkhornResult {
+    /// The projected fuzzy map Γ = [v] K [w] (`n0 × n`, density w.r.t. μ0 ⊗ μ).
+    pub gamma: Mat<f64>,
+    /// ln v (length n0), gauge fixed by 1ᵀv = 1ᵀw (C.4).
+    pub log_v: Vec<f64>,
+    /// ln w (length n).
+    pub log_w: Vec<f64>,
+    /// Convergence report.
+    pub info: SinkhornInfo,
+}
+
+pub(crate) fn check_measure(what: &'static str, m: &[f64], n: usize) -> Result<f64> {
+    if m.len() != n {
+        return Err(GwError::Shape {
+            what,
+            got: format!("{}", m.len()),
+            expected: format!("{n}"),
+        });
+    }
+    let mut s = 0.0;
+    for (i, &x) in m.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(GwError::NonFinite {
+                what,
+                at: format!("{i}"),
+                value: x,
+            });
+        }
+        if x <= 0.0 {
+            return Err(GwError::NotPositive {
+                what,
+                index: i,
+                value: x,
+            });
+        }
+        s += x;
+    }
+    Ok(s)
+}
+
+pub(crate) fn check_masses(mu0: &[f64], mu: &[f64], n0: usize, n: usize) -> Result<f64> {
+    let m0 = check_measure("mu0", mu0, n0)?;
+    let m = check_measure("mu", mu, n)?;
+    if (m0 - m).abs() > 1e-8 * m0.max(m) {
+        return Err(GwError::MassMismatch { mass0: m0, mass: m });
+    }
+    Ok(m)
+}
+
+pub(crate) fn check_finite(what: &'static str, a: MatRef<'_, f64>) -> Result<()> {
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            let x = a[(i, j)];
+            if !x.is_finite() {
+                return Err(GwError::NonFinite {
+                    what,
+                    at: format!("({i}, {j})"),
+                    value: x,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Projects K = exp(`log_k`) onto M(μ0, μ): the Γ minimizing KL(Γ | K) subject to Γμ = 1,
+/// Γᵀμ0 = 1 (Alg. C.1), computed in the log-stabilized form described in the module docs.
+///
+/// `warm` optionally gives initial (ln v, ln w), e.g. from the previous GW iteration.
+/// Non-convergence within `max_iters` is reported in `info.converged`, not as an error.
+///
+/// # Errors
+/// Shape mismatches, non-finite entries in `log_k`, non-positive measures, unequal masses.
+pub fn sinkhorn_projection(
+    log_k: MatRef<'_, f64>,
+    mu0: &[f64],
+    mu: &[f64],
+    warm: Option<(&[f64], &[f64])>,
+    opts: &SinkhornOptions,
+) -> Result<SinkhornResult> {
+    let (n0, n) = (log_k.nrows(), log_k.ncols());
+    check_masses(mu0, mu, n0, n)?;
+    check_finite("log_k", log_k)?;
+    check_opts(opts)?;
+    let (mut f, mut g) = match warm {
+        Some((a, b)) => {
+            if a.len() != n0 || b.len() != n {
+                return Err(GwError::Shape {
+                    what: "warm-start potentials (ln v, ln w)",
+                    got: format!("({}, {})", a.len(), b.len()),
+                    expected: format!("({n0}, {n})"),
+                });
+            }
+            (a.to_vec(), b.to_vec())
+        }
+        None => (vec![0.0; n0], vec![0.0; n]),
+    };
+    let z = ColMat::from_ref(log_k);
+    let mut ws = SinkhornWorkspace::new(n0, n);
+    let info = project_in_place(&z, mu0, mu, &mut f, &mut g, &mut ws, opts);
+    Ok(SinkhornResult {
+        gamma: ws.kt.to_mat(),
+        log_v: f,
+        log_w: g,
+        info,
+    })
+}
+
+pub(crate) fn check_opts(opts: &SinkhornOptions) -> Result<()> {
+    if !(opts.tol >= 0.0) {
+        return Err(GwError::Parameter {
+            name: "sinkhorn.tol",
+            value: opts.tol,
+            reason: "must be >= 0",
+        });
+    }
+    if !(opts.absorb_log > 1.0 && opts.absorb_log < 600.0) {
+        return Err(GwError::Parameter {
+            name: "sinkhorn.absorb_log (tau)",
+            value: opts.absorb_log,
+            reason: "must be in (1, 600)",
+        });
+    }
+    Ok(())
+}
+
+/// Reusable buffers of the stabilized Sinkhorn iteration.
+#[derive(Debug)]
+pub(crate) struct SinkhornWorkspace {
+    /// Stabilized kernel K̃; holds Γ on return.
+    pub kt: ColMat,
+    u: Vec<f64>,
+    zs: Vec<f64>,
+    z_new: Vec<f64>,
+    r: Vec<f64>,
+    partial: Vec<f64>,
+    partial2: Vec<f64>,
+    colerr: Vec<f64>,
+}
+
+impl SinkhornWorkspace {
+    pub fn new(n0: usize, n: usize) -> Self {
+        let nch = n.div_ceil(CHUNK).max(1);
+        Self {
+            kt: ColMat::zeros(n0, n),
+            u: vec![1.0; n0],
+            zs: vec![1.0; n],
+            z_new: vec![1.0; n],
+            r: vec![0.0; n0],
+            partial: vec![0.0; nch * n0],
+            partial2: vec![0.0; nch * n0],
+            colerr: vec![0.0; nch],
+        }
+    }
+}
+
+/// Log-domain sweep: column update of g, then row update of f (so rows are exact afterwards),
+/// then rebuilds K̃ = exp(Z + f ⊕ g) and resets the plain scalings to 1.
+fn rebuild(
+    z: &ColMat,
+    ln_mu0: &[f64],
+    ln_mu: &[f64],
+    f: &mut [f64],
+    g: &mut [f64],
+    ws: &mut SinkhornWorkspace,
+) {
+    let n0 = z.nrows();
+    let ncols = z.ncols();
+    // g_k = -lse_i(Z_ik + f_i + ln mu0_i)
+    {
+        let fr: &[f64] = f;
+        g.par_iter_mut().enumerate().for_each(|(k, gk)| {
+            let col = z.col(k);
+            let mut m = f64::NEG_INFINITY;
+            for i in 0..n0 {
+                m = m.max(col[i] + fr[i] + ln_mu0[i]);
+            }
+            let mut s = 0.0;
+            for i in 0..n0 {
+                s += (col[i] + fr[i] + ln_mu0[i] - m).exp();
+            }
+            *gk = -(m + s.ln());
+        });
+    }
+    // f_i = -lse_k(Z_ik + g_k + ln mu_k): online log-sum-exp per row, chunked over columns.
+    let gr: &[f64] = g;
+    ws.partial
+        .par_chunks_mut(n0.max(1))
+        .zip(ws.partial2.par_chunks_mut(n0.max(1)))
+        .enumerate()
+        .for_each(|(c, (pm, ps))| {
+            pm.fill(f64::NEG_INFINITY);
+            ps.fill(0.0);
+            let k1 = ((c + 1) * CHUNK).min(ncols);
+            for k in c * CHUNK..k1 {
+                let col = z.col(k);
+                let ck = gr[k] + ln_mu[k];
+                for i in 0..n0 {
+                    let x = col[i] + ck;
+                    if x > pm[i] {
+                        ps[i] = ps[i] * (pm[i] - x).exp() + 1.0;
+                        pm[i] = x;
+                    } else {
+                        ps[i] += (x - pm[i]).exp();
+                    }
+                }
+            }
+        });
+    let nch = ncols.div_ceil(CHUNK);
+    let (pmax, psum) = (&ws.partial, &ws.partial2);
+    f.par_iter_mut().enumerate().for_each(|(i, fi)| {
+        let mut m = f64::NEG_INFINITY;
+        for c in 0..nch {
+            m = m.max(pmax[c * n0 + i]);
+        }
+        let mut s = 0.0;
+        for c in 0..nch {
+            let pm = pmax[c * n0 + i];
+            if pm > f64::NEG_INFINITY {
+                s += psum[c * n0 + i] * (pm - m).exp();
+            }
+        }
+        *fi = -(m + s.ln());
+    });
+    let fr: &[f64] = f;
+    ws.kt.par_cols_mut().enumerate().for_each(|(k, out)| {
+        let col = z.col(k);
+        let gk = gr[k];
+        for i in 0..n0 {
+            out[i] = (col[i] + fr[i] + gk).exp();
+        }
+    });
+    ws.u.fill(1.0);
+    ws.zs.fill(1.0);
+}
+
+/// One fused plain sweep on K̃: w-update column by column while accumulating K̃(z ⊙ μ) for
+/// the v-update. Returns the column-marginal violation of the state *before* the sweep, or
+/// `None` if a sum under/overflowed (the state is then left unchanged).
+fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> Option<f64> {
+    let n0 = ws.kt.nrows();
+    let ncols = ws.kt.ncols();
+    let kt = &ws.kt;
+    let u = &ws.u;
+    let zs = &ws.zs;
+    let a: Vec<f64> = u.iter().zip(mu0).map(|(x, m)| x * m).collect();
+    let ok = ws
+        .partial
+        .par_chunks_mut(n0.max(1))
+        .zip(ws.z_new.par_chunks_mut(CHUNK))
+        .zip(ws.colerr.par_iter_mut())
+        .enumerate()
+        .map(|(c, ((pr, zn), ce))| {
+            pr.fill(0.0);
+            let mut err = 0.0;
+            let mut ok = true;
+            for (jj, znk) in zn.iter_mut().enumerate() {
+                let k = c * CHUNK + jj;
+                let col = kt.col(k);
+                let mut t = 0.0;
+                for i in 0..n0 {
+                    t += col[i] * a[i];
+                }
+                err += mu[k] * (zs[k] * t - 1.0).abs();
+                if !(t > 1e-280 && t.is_finite()) {
+                    ok = false;
+                    break;
+                }
+                let zk = 1.0 / t;
+                *znk = zk;
+                let s = zk * mu[k];
+                for i in 0..n0 {
+                    pr[i] += col[i] * s;
+                }
+            }
+            *ce = err;
+            ok
+        })
+        .reduce(|| true, |x, y| x && y);
+    if !ok {
+        return None;
+    }
+    let nch = ncols.div_ceil(CHUNK);
+    let pr = &ws.partial;
+    let mut bad = false;
+    for i in 0..n0 {
+        let mut r = 0.0;
+        for c in 0..nch {
+            r += pr[c * n0 + i];
+        }
+        if !(r > 1e-280 && r.is_finite()) {
+            bad = true;
+        }
+        ws.r[i] = r;
+    }
+    if bad {
+        return None;
+    }
+    let err: f64 = ws.colerr.iter().sum();
+    std::mem::swap(&mut ws.zs, &mut ws.z_new);
+    for i in 0..n0 {
+        ws.u[i] = 1.0 / ws.r[i];
+    }
+    Some(err)
+}
+
+/// Runs the stabilized Sinkhorn iteration on kernel exp(z) with warm potentials (f, g); on
+/// return `ws.kt` holds Γ and (f, g) hold (ln v, ln w) with the gauge 1ᵀv = 1ᵀw (C.4).
+pub(crate) fn project_in_place(
+    z: &ColMat,
+    mu0: &[f64],
+    mu: &[f64],
+    f: &mut [f64],
+    g: &mut [f64],
+    ws: &mut SinkhornWorkspace,
+    opts: &SinkhornOptions,
+) -> SinkhornInfo {
+    let mass: f64 = mu.iter().sum();
+    let ln_mu0: Vec<f64> = mu0.iter().map(|x| x.ln()).collect();
+    let ln_mu: Vec<f64> = mu.iter().map(|x| x.ln()).collect();
+    let (lo, hi) = ((-opts.absorb_log).exp(), opts.absorb_log.exp());
+    let mut info = SinkhornInfo::default();
+    rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
+    info.iterations = 1;
+    info.absorptions = 1;
+    let mut converged = false;
+    while info.iterations < opts.max_iters.max(1) {
+        match sweep(mu0, mu, ws) {
+            Some(err) => {
+                info.iterations += 1;
+                if err <= opts.tol * mass {
+                    converged = true;
+                    break;
+                }
+                let out = |x: &f64| *x < lo || *x > hi;
+                if ws.u.iter().any(out) || ws.zs.iter().any(out) {
+                    absorb(f, g, ws);
+                    rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
+                    info.absorptions += 1;
+                    info.iterations += 1;
+                }
+            }
+            None => {
+                absorb(f, g, ws);
+                rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
+                info.absorptions += 1;
+                info.iterations += 1;
+            }
+        }
+    }
+    let _ = converged;
+    // Materialize Γ = [u] K̃ [z] in place, fold the scalings into (f, g) and measure both
+    // marginals exactly.
+    absorb(f, g, ws);
+    let err = finalize(mu0, mu, ws);
+    info.marginal_error = err / mass;
+    info.converged = info.marginal_error <= opts.tol;
+    // Gauge (C.4): 1ᵀv = 1ᵀw.
+    let c = 0.5 * (logsumexp(f) - logsumexp(g));
+    f.iter_mut().for_each(|x| *x -= c);
+    g.iter_mut().for_each(|x| *x += c);
+    info
+}
+
+fn absorb(f: &mut [f64], g: &mut [f64], ws: &mut SinkhornWorkspace) {
+    // Γ = [u]K̃[z] is already what `finalize` writes; here only move the scalings into (f, g)
+    // and scale K̃ so that the represented Γ is unchanged.
+    let n0 = ws.kt.nrows();
+    let (u, zs) = (&ws.u, &ws.zs);
+    ws.kt.par_cols_mut().enumerate().for_each(|(k, col)| {
+        let zk = zs[k];
+        for i in 0..n0 {
+            col[i] *= u[i] * zk;
+        }
+    });
+    for (fi, ui) in f.iter_mut().zip(ws.u.iter_mut()) {
+        *fi += ui.ln();
+        *ui = 1.0;
+    }
+    for (gk, zk) in g.iter_mut().zip(ws.zs.iter_mut()) {
+        *gk += zk.ln();
+        *zk = 1.0;
+    }
+}
+
+/// Exact marginal violation of the current Γ (= K̃ once scalings are absorbed).
+fn finalize(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> f64 {
+    let n0 = ws.kt.nrows();
+    let ncols = ws.kt.ncols();
+    let kt = &ws.kt;
+    let colerr: f64 = (0..ncols)
+        .into_par_iter()
+        .map(|k| {
+            let col = kt.col(k);
+            let t: f64 = col.iter().zip(mu0).map(|(x, m)| x * m).sum();
+            mu[k] * (t - 1.0).abs()
+        })
+        .collect::<Vec<_>>()
+        .iter()
+        .sum();
+    let mut rowerr = 0.0;
+    let rows: Vec<f64> = (0..n0)
+        .into_par_iter()
+        .map(|i| (0..ncols).map(|k| kt.get(i, k) * mu[k]).sum::<f64>())
+        .collect();
+    for i in 0..n0 {
+        rowerr += mu0[i] * (rows[i] - 1.0).abs();
+    }
+    colerr + rowerr
+}
+
+pub(crate) fn logsumexp(x: &[f64]) -> f64 {
+    let m = x.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    m + x.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
+}
+
+/// The literal plain-domain Sinkhorn projection of Alg. C.1 on a kernel K (not its log).
+///
+/// Kept as the reference the stabilized solver is tested against. It overflows (returns
+/// non-finite scalings, `info.converged == false`) when K has a large dynamic range, e.g.
+/// K = exp(D0[μ0]Γ[μ]Dᵀ/α) with small α; use [`sinkhorn_projection`] in practice.
+///
+/// # Errors
+/// Shape mismatches, non-positive measures, unequal masses, negative or non-finite K.
+pub fn sinkhorn_projection_plain(
+    k: MatRef<'_, f64>,
+    mu0: &[f64],
+    mu: &[f64],
+    opts: &SinkhornOptions,
+) -> Result<SinkhornResult> {
+    let (n0, n) = (k.nrows(), k.ncols());
+    let mass = check_masses(mu0, mu, n0, n)?;
+    check_finite("K", k)?;
+    let mut v = vec![1.0; n0];
+    let mut w = vec![1.0; n];
+    let mut info = SinkhornInfo::default();
+    let marg = |v: &[f64], w: &[f64]| {
+        let mut e = 0.0;
+        for i in 0..n0 {
+            let s: f64 = (0..n).map(|j| v[i] * k[(i, j)] * w[j] * mu[j]).sum();
+            e += mu0[i] * (s - 1.0).abs();
+        }
+        for j in 0..n {
+            let s: f64 = (0..n0).map(|i| v[i] * k[(i, j)] * w[j] * mu0[i]).sum();
+            e += mu[j] * (s - 1.0).abs();
+        }
+        e / mass
+    };
+    for _ in 0..opts.max_iters.max(1) {
+        info.iterations += 1;
+        for i in 0..n0 {
+            let s: f64 = (0..n).map(|j| k[(i, j)] * w[j] * mu[j]).sum();
+            v[i] = 1.0 / s;
+        }
+        for j in 0..n {
+            let s: f64 = (0..n0).map(|i| k[(i, j)] * v[i] * mu0[i]).sum();
+            w[j] = 1.0 / s;
+        }
+        let ratio = (v.iter().sum::<f64>() / w.iter().sum::<f64>()).sqrt();
+        v.iter_mut().for_each(|x| *x /= ratio);
+        w.iter_mut().for_each(|x| *x *= ratio);
+        let e = marg(&v, &w);
+        info.marginal_error = e;
+        if !e.is_finite() {
+            break;
+        }
+        if e <= opts.tol {
+            info.converged = true;
+            break;
+        }
+    }
+    let gamma = Mat::from_fn(n0, n, |i, j| v[i] * k[(i, j)] * w[j]);
+    Ok(SinkhornResult {
+        gamma,
+        log_v: v.iter().map(|x| x.ln()).collect(),
+        log_w: w.iter().map(|x| x.ln()).collect(),
+        info,
+    })
+}

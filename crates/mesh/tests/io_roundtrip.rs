@@ -1,0 +1,181 @@
+//! Readers and writers: round trips through OBJ/OFF/PLY, PLY ascii and big-endian, tristrips,
+//! glTF with a data-URI buffer and GLB, `.npy`/`.npz`, and that writes are atomic.
+
+use noniso_mesh::fixtures;
+use noniso_mesh::io::{self, npy};
+use noniso_mesh::TriMesh;
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("noniso-io-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn same(a: &TriMesh, b: &TriMesh, tol: f64) {
+    assert_eq!(a.faces(), b.faces());
+    assert_eq!(a.n_vertices(), b.n_vertices());
+    for (p, q) in a.vertices().iter().zip(b.vertices()) {
+        for d in 0..3 {
+            assert!((p[d] - q[d]).abs() <= tol, "{p:?} vs {q:?}");
+        }
+    }
+}
+
+#[test]
+fn obj_off_ply_round_trip_exactly() {
+    let m = fixtures::bumpy_sphere(2, 0.1);
+    for ext in ["obj", "off", "ply"] {
+        let p = tmp(&format!("rt.{ext}"));
+        io::write_mesh(&m, &p).unwrap();
+        let r = io::read_mesh(&p).unwrap();
+        same(&m, &r, 0.0);
+    }
+}
+
+fn ply_header(fmt: &str, nv: usize, faces_elem: &str) -> String {
+    format!(
+        "ply\nformat {fmt} 1.0\ncomment test\nelement vertex {nv}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\n{faces_elem}end_header\n"
+    )
+}
+
+#[test]
+fn ply_ascii_big_endian_and_tristrips() {
+    let pts = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+    // ascii with a quad (fan-triangulated) and an extra vertex property.
+    let mut s = ply_header("ascii", 4, "element face 1\nproperty list uchar int vertex_indices\n");
+    for p in &pts {
+        s += &format!("{} {} {} 255\n", p[0], p[1], p[2]);
+    }
+    s += "4 0 1 3 2\n";
+    let pa = tmp("a.ply");
+    std::fs::write(&pa, s).unwrap();
+    let a = io::read_mesh(&pa).unwrap();
+    assert_eq!(a.faces(), &[[0, 1, 3], [0, 3, 2]]);
+    // binary big endian, same quad as a tristrip 0 1 2 3 with a -1 restart then nothing.
+    let mut b = ply_header("binary_big_endian", 4, "element tristrips 1\nproperty list int int vertex_indices\n").into_bytes();
+    for p in &pts {
+        for x in p {
+            b.extend_from_slice(&x.to_be_bytes());
+        }
+        b.push(7);
+    }
+    b.extend_from_slice(&5i32.to_be_bytes());
+    for i in [0i32, 1, 2, 3, -1] {
+        b.extend_from_slice(&i.to_be_bytes());
+    }
+    let pb = tmp("b.ply");
+    std::fs::write(&pb, b).unwrap();
+    let m = io::read_mesh(&pb).unwrap();
+    // Strip 0 1 2 3 -> (0 1 2), (2 1 3) with alternating orientation: consistent normals.
+    assert_eq!(m.faces(), &[[0, 1, 2], [2, 1, 3]]);
+    assert_eq!(m.vertices()[3], [1.0, 1.0, 0.0]);
+    assert!(m.report().inconsistent_orientation.is_empty());
+}
+
+fn gltf_json(buffer_uri: &str, len: usize, nv: usize, idx_off: usize, nidx: usize) -> String {
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
+"nodes":[{{"mesh":0,"translation":[10,0,0]}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+"buffers":[{{"byteLength":{len}{buffer_uri}}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":{pl}}},{{"buffer":0,"byteOffset":{idx_off},"byteLength":{il}}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":{nv},"type":"VEC3","min":[0,0,0],"max":[1,1,1]}},
+{{"bufferView":1,"componentType":5125,"count":{nidx},"type":"SCALAR"}}]}}"#,
+        pl = nv * 12,
+        il = nidx * 4
+    )
+}
+
+#[test]
+fn gltf_data_uri_and_glb() {
+    let m = fixtures::icosphere(1);
+    let mut buf = Vec::new();
+    for p in m.vertices() {
+        for x in p {
+            buf.extend_from_slice(&(*x as f32).to_le_bytes());
+        }
+    }
+    let idx_off = buf.len();
+    for f in m.faces() {
+        for i in f {
+            buf.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let uri = format!(
+        r#","uri":"data:application/octet-stream;base64,{}""#,
+        io::gltf::base64_encode(&buf)
+    );
+    let json = gltf_json(&uri, buf.len(), m.n_vertices(), idx_off, 3 * m.n_faces());
+    let p = tmp("t.gltf");
+    std::fs::write(&p, &json).unwrap();
+    let g = io::read_mesh(&p).unwrap();
+    let shifted = m.map_vertices(|v| [v[0] + 10.0, v[1], v[2]]).unwrap();
+    same(&shifted, &g, 1e-6);
+    // GLB: JSON chunk + BIN chunk.
+    let mut json = gltf_json("", buf.len(), m.n_vertices(), idx_off, 3 * m.n_faces()).into_bytes();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    while buf.len() % 4 != 0 {
+        buf.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + buf.len();
+    let mut glb = Vec::new();
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&(total as u32).to_le_bytes());
+    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json);
+    glb.extend_from_slice(&(buf.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&buf);
+    let p = tmp("t.glb");
+    std::fs::write(&p, &glb).unwrap();
+    same(&shifted, &io::read_mesh(&p).unwrap(), 1e-6);
+}
+
+#[test]
+fn npy_npz_round_trip_and_reject_bad() {
+    let data: Vec<f64> = (0..12).map(|i| i as f64 * 0.5 - 1.0).collect();
+    let p = tmp("a.npy");
+    npy::write_npy(&p, &[3, 4], &data).unwrap();
+    let a = npy::read_npy(&p).unwrap();
+    assert_eq!(a.shape, vec![3, 4]);
+    assert_eq!(a.data, data);
+    let bytes = std::fs::read(&p).unwrap();
+    assert_eq!(bytes.len() % 64, (12 * 8) % 64, "header padded to 64 bytes");
+    let z = tmp("b.npz");
+    npy::write_npz(&z, &[("evals", &[3], &data[..3]), ("evecs", &[2, 6], &data)]).unwrap();
+    let r = npy::read_npz(&z).unwrap();
+    assert_eq!(r[0].0, "evals");
+    assert_eq!(r[1].1.shape, vec![2, 6]);
+    assert_eq!(r[1].1.data, data);
+    // Truncated data is an error naming the problem.
+    let t = tmp("t.npy");
+    std::fs::write(&t, &bytes[..bytes.len() - 8]).unwrap();
+    let e = npy::read_npy(&t).unwrap_err().to_string();
+    assert!(e.contains("truncated data"), "{e}");
+}
+
+#[test]
+fn failed_write_leaves_previous_file_intact() {
+    let m = fixtures::icosphere(1);
+    let p = tmp("atomic/keep.off");
+    std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+    io::write_mesh(&m, &p).unwrap();
+    let before = std::fs::read(&p).unwrap();
+    // Writing into a directory that does not exist fails and touches nothing else.
+    let bad = tmp("no/such/dir/x.off");
+    assert!(io::write_mesh(&m, &bad).is_err());
+    assert_eq!(std::fs::read(&p).unwrap(), before);
+    // Unknown extension is refused before anything is written.
+    assert!(io::write_mesh(&m, tmp("atomic/x.stl")).is_err());
+    assert!(!tmp("atomic/x.stl").exists());
+    let leftovers: Vec<_> = std::fs::read_dir(p.parent().unwrap())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}

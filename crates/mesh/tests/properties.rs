@@ -1,0 +1,182 @@
+//! Property tests of the operators and quantities over every generated fixture and, when the
+//! shared data is present, every mesh in `single/`: W symmetric, W 1 = 0, W PSD, Σ A = area,
+//! Gauss–Bonnet, genus; plus analytic checks on spheres.
+
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+use noniso_mesh::fixtures;
+use noniso_mesh::geometry::{vertex_angle_defects, vertex_gaussian_curvature, vertex_mean_curvature};
+use noniso_mesh::operators::{cotan_laplacian, face_gradient, spmv, vertex_galerkin_mass_matrix, weak_divergence};
+use noniso_mesh::{MeshOptions, TriMesh};
+use rand::{Rng, SeedableRng, rngs::SmallRng};
+
+fn data_dir() -> Option<PathBuf> {
+    let p = std::env::var_os("NONISO_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    p.is_dir().then_some(p)
+}
+
+fn check_operators(name: &str, m: &TriMesh) {
+    let w = cotan_laplacian(m);
+    let n = m.n_vertices();
+    let scale = m.vertex_dual_areas().iter().sum::<f64>().max(1e-300);
+    // W 1 = 0.
+    let w1 = spmv(&w, &vec![1.0; n]);
+    let max_diag = (0..n).map(|i| spmv(&w, &unit(n, i))[i].abs()).take(50).fold(0.0, f64::max);
+    let err = w1.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    assert!(err <= 1e-10 * max_diag.max(1.0), "{name}: |W 1| = {err}");
+    // Symmetry: compare W x·y with x·W y for random x, y, and entries directly.
+    let wt = w.as_ref().transpose().to_col_major().unwrap();
+    let mut rng = SmallRng::seed_from_u64(7);
+    let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+    let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+    let (wx, wtx) = (spmv(&w, &x), spmv(&wt, &x));
+    let asym = wx.iter().zip(&wtx).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(asym <= 1e-12 * max_diag.max(1.0), "{name}: W not symmetric ({asym})");
+    // PSD: x^T W x >= 0 for random and smooth x.
+    for _ in 0..5 {
+        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+        let q: f64 = spmv(&w, &x).iter().zip(&x).map(|(a, b)| a * b).sum();
+        assert!(q >= -1e-10 * max_diag, "{name}: x^T W x = {q} < 0");
+    }
+    let _ = y;
+    // W = D G (the weak divergence of the gradient).
+    let g = face_gradient(m);
+    let d = weak_divergence(m, &g);
+    let dgx = spmv(&d, &spmv(&g, &x));
+    let e = dgx.iter().zip(&wx).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(e <= 1e-9 * max_diag.max(1.0), "{name}: W != D G ({e})");
+    // Mass: lumped and Galerkin both sum to the total area.
+    let area = m.total_area();
+    assert!((scale - area).abs() <= 1e-12 * area, "{name}: sum A = {scale}, area {area}");
+    let gm = vertex_galerkin_mass_matrix(m);
+    let s: f64 = spmv(&gm, &vec![1.0; n]).iter().sum();
+    assert!((s - area).abs() <= 1e-10 * area, "{name}: Galerkin mass sums to {s}");
+    // Gauss–Bonnet.
+    let k: f64 = vertex_angle_defects(m).iter().sum();
+    let chi = m.euler_characteristic() as f64;
+    assert!((k - 2.0 * PI * chi).abs() < 1e-8, "{name}: sum K = {k}, 2πχ = {}", 2.0 * PI * chi);
+}
+
+fn unit(n: usize, i: usize) -> Vec<f64> {
+    let mut v = vec![0.0; n];
+    v[i] = 1.0;
+    v
+}
+
+#[test]
+fn operators_on_every_fixture() {
+    for (name, m) in fixtures::all_meshes() {
+        m.report().problems().iter().for_each(|p| panic!("{name}: fixture has {p:?}"));
+        check_operators(name, &m);
+    }
+    for p in fixtures::all_pairs() {
+        check_operators(p.name, &p.source);
+        check_operators(p.name, &p.target);
+    }
+}
+
+#[test]
+fn fixture_topology_is_as_constructed() {
+    let cases: &[(&str, i64, usize, usize)] = &[
+        ("icosphere3", 0, 0, 1),
+        ("uv_sphere", 0, 0, 1),
+        ("ellipsoid", 0, 0, 1),
+        ("torus", 1, 0, 1),
+        ("flat_disk", 0, 1, 1),
+        ("enneper", 0, 1, 1),
+        ("helix_tube", 0, 2, 1),
+        ("bumpy_sphere", 0, 0, 1),
+    ];
+    let all = fixtures::all_meshes();
+    for &(name, genus, boundaries, comps) in cases {
+        let m = &all.iter().find(|(n, _)| *n == name).unwrap().1;
+        assert_eq!(m.genus(), genus, "{name} genus");
+        assert_eq!(m.boundary_loops().len(), boundaries, "{name} boundary loops");
+        assert_eq!(m.n_components(), comps, "{name} components");
+        assert!(m.is_manifold(), "{name} manifold");
+    }
+    assert_eq!(fixtures::icosphere(2).n_vertices(), 162);
+}
+
+#[test]
+fn sphere_curvatures_are_analytic() {
+    let m = fixtures::icosphere(4);
+    let h = vertex_mean_curvature(&m);
+    let k = vertex_gaussian_curvature(&m);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let hmax = h.iter().map(|x| (x - 1.0).abs()).fold(0.0, f64::max);
+    let kmax = k.iter().map(|x| (x - 1.0).abs()).fold(0.0, f64::max);
+    // With barycentric (not mixed Voronoi) areas the pointwise cotan formula deviates by up to
+    // ~15% at the icosahedron's valence-5 vertices; the area-weighted RMS error is small.
+    let a = m.vertex_dual_areas();
+    let rms = (h.iter().zip(a).map(|(x, w)| w * (x - 1.0).powi(2)).sum::<f64>() / m.total_area()).sqrt();
+    assert!((mean(&h) - 1.0).abs() < 0.01 && hmax < 0.2 && rms < 0.05, "H mean {} max dev {hmax} rms {rms}", mean(&h));
+    let krms = (k.iter().zip(a).map(|(x, w)| w * (x - 1.0).powi(2)).sum::<f64>() / m.total_area()).sqrt();
+    assert!((mean(&k) - 1.0).abs() < 0.01 && kmax < 0.2 && krms < 0.05, "K mean {} max dev {kmax} rms {krms}", mean(&k));
+    // A flat disk has zero mean curvature in the interior and zero Gaussian curvature.
+    let d = fixtures::flat_disk(6);
+    let kd = vertex_angle_defects(&d);
+    let bnd: std::collections::HashSet<u32> = d.boundary_loops().concat().into_iter().collect();
+    for (i, x) in kd.iter().enumerate() {
+        if !bnd.contains(&(i as u32)) {
+            assert!(x.abs() < 1e-12, "flat disk interior angle defect {x}");
+        }
+    }
+    // Total area of the unit sphere converges to 4π.
+    let a = fixtures::icosphere(5).total_area();
+    assert!((a - 4.0 * PI).abs() / (4.0 * PI) < 2e-3, "icosphere area {a}");
+}
+
+#[test]
+fn fixture_pairs_ground_truth_matches_analytic_maps() {
+    let p = fixtures::sphere_pair(3, 14, 28);
+    let img = p.ground_truth.images(&p.target);
+    let mut worst: f64 = 0.0;
+    for (x, y) in p.source.vertices().iter().zip(&img) {
+        let e = fixtures::bulge_map(*x);
+        let d = ((e[0] - y[0]).powi(2) + (e[1] - y[1]).powi(2) + (e[2] - y[2]).powi(2)).sqrt();
+        worst = worst.max(d);
+    }
+    // Only the chordal (tessellation) error of the target remains.
+    assert!(worst < 0.05 * p.target.mean_edge_length().max(0.1) * 10.0, "worst {worst}");
+    p.ground_truth.validate(&p.source, &p.target).unwrap();
+    let q = fixtures::disk_pair(9, 12);
+    q.ground_truth.validate(&q.source, &q.target).unwrap();
+    let img = q.ground_truth.images(&q.target);
+    for (x, y) in q.source.vertices().iter().zip(&img) {
+        let e = fixtures::disk_bend_map(x[0], x[1]);
+        // x, y exact in the plane (linear in the parameter) and z within the chordal error.
+        assert!((e[0] - y[0]).abs() < 1e-9 && (e[1] - y[1]).abs() < 1e-9, "{e:?} vs {y:?}");
+        assert!((e[2] - y[2]).abs() < 0.02, "{e:?} vs {y:?}");
+    }
+    // Different tessellations.
+    assert_ne!(p.source.n_vertices(), p.target.n_vertices());
+    assert_ne!(q.source.n_vertices(), q.target.n_vertices());
+}
+
+#[test]
+fn real_single_meshes_satisfy_the_properties() {
+    let Some(dir) = data_dir() else {
+        eprintln!("shared data not found: skipping real-mesh properties (run cargo xtask data check)");
+        return;
+    };
+    let single = dir.join("single");
+    let mut n = 0;
+    for e in std::fs::read_dir(&single).unwrap().flatten() {
+        let p = e.path();
+        if p.file_name().unwrap().to_string_lossy().starts_with("igea") {
+            continue; // 134k vertices: covered by cargo xtask data check and bench mesh
+        }
+        let (m, _) = noniso_mesh::io::read_mesh_with(&p, &MeshOptions::repairing()).unwrap();
+        check_operators(&p.display().to_string(), &m);
+        let name = p.file_stem().unwrap().to_string_lossy().to_string();
+        if ["kitten", "rocker-arm", "bob_small"].contains(&name.as_str()) {
+            assert_eq!(m.genus(), 1, "{name} genus");
+        }
+        n += 1;
+    }
+    assert!(n >= 10, "expected the classic meshes in {}", single.display());
+}

@@ -1,0 +1,475 @@
+//! Batched exact projection of query points onto a triangle mesh embedded in R^k (§2.2.3,
+//! eq. 2.8) with the candidate-face elimination of App. A.2.
+//!
+//! For a query b, Δmin (the distance to the nearest embedded vertex) bounds the optimal
+//! distance from above, since a vertex is a point of the mesh. App. A.2 then shows that a face
+//! f can hold the minimizer only if its lower bound δmin(f) − lmax(f) ≤ Δmin, the bound coming
+//! from the triangle inequality `|c − b| ≤ |q − b| + |c − q|` for a corner c and the minimizer
+//! q in f. We apply the same argument to *groups* of faces: a ball-tree node with centre c
+//! and radius r (containing all the corners, hence all the faces, of its subtree) can hold the
+//! minimizer only if `|c − b| − r ≤ Δ`, where Δ starts at Δmin and shrinks to the best exact
+//! face distance found so far. Nodes are visited best-first by that bound; at the leaves the
+//! thesis test itself (optional, [`ProjectOptions::thesis_face_test`]) and then the exact
+//! point–triangle projection are applied. No face is discarded unless its lower bound exceeds
+//! an exact upper bound (plus a rounding margin), so the result is the exact minimizer of
+//! (2.8) over all faces — identical to [`exhaustive_project`], ties going to the smallest face
+//! index in both.
+
+use crate::bvh::BallTree;
+use crate::embedded::EmbeddedMesh;
+use crate::error::Result;
+use crate::nearest::{NearestHit, NearestMethod, VertexSearch, nearest_all};
+use crate::point_triangle::{
+    FaceGram, bary_from_st, face_gram, query_gram, solve_gram, sq_dist, sq_dist_bary,
+};
+use noniso_mesh::SurfacePoint;
+use rayon::prelude::*;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+/// Options of the projector.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct ProjectOptions {
+    /// How Δmin (nearest embedded vertex, App. A.2) is found. Default `Auto`.
+    pub nearest: NearestMethod,
+    /// Start the face search with the bound Δmin of App. A.2 (default true). When false the
+    /// best-first search starts unbounded and the first leaves reached provide the bound.
+    pub use_delta_min: bool,
+    /// Apply the thesis' per-face test δmin(f) − lmax(f) ≤ Δ (App. A.2) in the leaves before
+    /// the exact projection. The sphere bound of the leaf is usually tighter, so this only
+    /// pays off for large leaves. Default false.
+    pub thesis_face_test: bool,
+    /// Faces per ball-tree leaf. Default 4 (measured, see `docs/benchmarks.md`).
+    pub face_leaf_size: usize,
+    /// Vertices per ball-tree leaf for the nearest-vertex tree. Default 8.
+    pub vertex_leaf_size: usize,
+    /// Process queries in parallel with rayon (results are identical either way). Default true.
+    pub parallel: bool,
+}
+
+impl Default for ProjectOptions {
+    fn default() -> Self {
+        Self {
+            nearest: NearestMethod::Auto,
+            use_delta_min: true,
+            thesis_face_test: false,
+            face_leaf_size: 4,
+            vertex_leaf_size: 8,
+            parallel: true,
+        }
+    }
+}
+
+/// Statistics of a batched projection.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProjectionStats {
+    /// Number of queries.
+    pub n_queries: usize,
+    /// Number of faces of the mesh.
+    pub n_faces: usize,
+    /// Mean number of faces whose exact point–triangle projection was computed, per query.
+    pub faces_examined_mean: f64,
+    /// Maximum of the same over the queries.
+    pub faces_examined_max: usize,
+    /// `faces_examined_mean / n_faces` (the thesis reports 0.5 % on FAUST, §2.2.3).
+    pub fraction_faces_examined: f64,
+    /// Mean number of faces rejected by the thesis test δmin − lmax > Δ per query (0 unless
+    /// [`ProjectOptions::thesis_face_test`]).
+    pub faces_culled_mean: f64,
+    /// Mean number of ball-tree nodes whose bound was evaluated, per query.
+    pub nodes_visited_mean: f64,
+    /// Nearest-vertex method actually used (Auto resolved), None if Δmin was not computed.
+    pub nearest_method: Option<NearestMethod>,
+    /// Mean number of exact vertex distances per query in the nearest-vertex search (for brute
+    /// force: all vertices plus the recomputed near-ties).
+    pub vertices_examined_mean: f64,
+    /// Wall time of the nearest-vertex phase, seconds.
+    pub time_nearest_s: f64,
+    /// Wall time of the face phase, seconds.
+    pub time_faces_s: f64,
+    /// Total wall time, seconds.
+    pub time_total_s: f64,
+}
+
+/// Result of a batched projection: for every query, the closest point of the embedded mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Projection {
+    /// Closest point of each query (face + barycentric weights): row i of a `PreciseMap`.
+    pub points: Vec<SurfacePoint>,
+    /// Squared distance (in the mesh's possibly weighted metric) to the closest point.
+    pub sq_dist: Vec<f64>,
+    /// Statistics.
+    pub stats: ProjectionStats,
+}
+
+/// Result of a batched nearest-vertex search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NearestVertices {
+    /// Nearest referenced vertex of each query (smallest index among exact ties).
+    pub vertices: Vec<u32>,
+    /// Squared distance to it.
+    pub sq_dist: Vec<f64>,
+    /// Method actually used (Auto resolved).
+    pub method: NearestMethod,
+    /// Mean number of exact vertex distances per query.
+    pub vertices_examined_mean: f64,
+    /// Wall time, seconds.
+    pub time_s: f64,
+}
+
+/// A reusable projector: ball trees over the faces and the vertices of an embedded mesh.
+#[derive(Debug, Clone)]
+pub struct Projector<'a> {
+    mesh: &'a EmbeddedMesh,
+    opts: ProjectOptions,
+    faces: BallTree,
+    verts: VertexSearch,
+    grams: Vec<FaceGram>,
+    lmax: Vec<f64>,
+    /// Rounding margin scale: squared longest edge.
+    lmax2_global: f64,
+    /// First face and corner of each vertex (u32::MAX if unreferenced).
+    vertex_face: Vec<(u32, u8)>,
+    build_time_s: f64,
+}
+
+/// Per-thread scratch of the face search.
+#[derive(Debug, Default)]
+struct Scratch {
+    buf: Vec<f64>,
+    heap: BinaryHeap<Reverse<(OrdF64, u32)>>,
+    cache: Vec<(u32, f64)>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+struct OrdF64(f64);
+impl Eq for OrdF64 {}
+impl Ord for OrdF64 {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+/// Best face found for one query.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    face: u32,
+    s: f64,
+    t: f64,
+    q: f64,
+    examined: u32,
+    culled: u32,
+    nodes: u32,
+}
+
+impl<'a> Projector<'a> {
+    /// Builds the face and vertex ball trees of `mesh`.
+    pub fn new(mesh: &'a EmbeddedMesh, opts: &ProjectOptions) -> Self {
+        let t0 = Instant::now();
+        let nf = mesh.n_faces();
+        let (grams, lmax): (Vec<FaceGram>, Vec<f64>) = (0..nf)
+            .into_par_iter()
+            .map(|f| {
+                let [a, b, c] = mesh.faces[f].map(|v| mesh.row(v as usize));
+                let g = face_gram(a, b, c);
+                let l = g.a.max(g.c).max(sq_dist(b, c)).sqrt();
+                (g, l)
+            })
+            .unzip();
+        let lmax2_global = lmax.iter().fold(0.0f64, |m, &l| m.max(l * l));
+        let prims: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
+        let (faces, verts) = rayon::join(
+            || {
+                BallTree::build(
+                    mesh.k,
+                    &mesh.coords,
+                    &prims,
+                    3,
+                    (0..nf as u32).collect(),
+                    opts.face_leaf_size,
+                )
+            },
+            || VertexSearch::new(mesh, opts.vertex_leaf_size),
+        );
+        let mut vertex_face = vec![(u32::MAX, 0u8); mesh.n_vertices()];
+        for (fi, f) in mesh.faces.iter().enumerate().rev() {
+            for (c, &v) in f.iter().enumerate() {
+                vertex_face[v as usize] = (fi as u32, c as u8);
+            }
+        }
+        Self {
+            mesh,
+            opts: opts.clone(),
+            faces,
+            verts,
+            grams,
+            lmax,
+            lmax2_global,
+            vertex_face,
+            build_time_s: t0.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// The embedded mesh.
+    pub fn mesh(&self) -> &EmbeddedMesh {
+        self.mesh
+    }
+
+    /// Wall time spent building the trees, seconds.
+    pub fn build_time_s(&self) -> f64 {
+        self.build_time_s
+    }
+
+    /// Number of ball-tree nodes over the faces.
+    pub fn n_face_nodes(&self) -> usize {
+        self.faces.nodes.len()
+    }
+
+    /// Projects every query (row-major, `n × k`) onto the embedded mesh exactly.
+    ///
+    /// # Errors
+    /// `QueryLength` or `NonFiniteQuery` (naming the query).
+    pub fn project(&self, queries: &[f64]) -> Result<Projection> {
+        let mesh = self.mesh;
+        let n = mesh.check_queries(queries)?;
+        let k = mesh.k;
+        let t0 = Instant::now();
+        let (near, method) = if self.opts.use_delta_min {
+            let (h, m) = nearest_all(mesh, &self.verts, queries, self.opts.nearest, self.opts.parallel);
+            (Some(h), Some(m))
+        } else {
+            (None, None)
+        };
+        let t1 = Instant::now();
+        let one = |i: usize, q: &[f64], sc: &mut Scratch| {
+            let bound = near.as_ref().map_or(f64::INFINITY, |h| h[i].sq_dist);
+            let p = mesh.load_query(q, &mut sc.buf).to_vec();
+            let mut hit = self.search(&p, bound, sc);
+            if hit.face == u32::MAX {
+                // Only reachable through rounding at the Δmin bound: search unbounded.
+                hit = self.search(&p, f64::INFINITY, sc);
+            }
+            let w = bary_from_st(hit.s, hit.t);
+            let [a, b, c] = mesh.faces[hit.face as usize].map(|v| mesh.row(v as usize));
+            (SurfacePoint::new(hit.face, w), sq_dist_bary(&p, a, b, c, w), hit)
+        };
+        let res: Vec<(SurfacePoint, f64, Hit)> = if self.opts.parallel {
+            queries
+                .par_chunks_exact(k)
+                .enumerate()
+                .map_init(Scratch::default, |sc, (i, q)| one(i, q, sc))
+                .collect()
+        } else {
+            let mut sc = Scratch::default();
+            queries.chunks_exact(k).enumerate().map(|(i, q)| one(i, q, &mut sc)).collect()
+        };
+        let t2 = Instant::now();
+        let nq = n.max(1) as f64;
+        let ex_sum: f64 = res.iter().map(|r| r.2.examined as f64).sum();
+        let stats = ProjectionStats {
+            n_queries: n,
+            n_faces: mesh.n_faces(),
+            faces_examined_mean: ex_sum / nq,
+            faces_examined_max: res.iter().map(|r| r.2.examined as usize).max().unwrap_or(0),
+            fraction_faces_examined: ex_sum / nq / mesh.n_faces() as f64,
+            faces_culled_mean: res.iter().map(|r| r.2.culled as f64).sum::<f64>() / nq,
+            nodes_visited_mean: res.iter().map(|r| r.2.nodes as f64).sum::<f64>() / nq,
+            nearest_method: method,
+            vertices_examined_mean: near
+                .as_ref()
+                .map_or(0.0, |h| h.iter().map(|x| x.examined as f64).sum::<f64>() / nq),
+            time_nearest_s: (t1 - t0).as_secs_f64(),
+            time_faces_s: (t2 - t1).as_secs_f64(),
+            time_total_s: (t2 - t0).as_secs_f64(),
+        };
+        let (points, sq_dist) = res.into_iter().map(|r| (r.0, r.1)).unzip();
+        Ok(Projection {
+            points,
+            sq_dist,
+            stats,
+        })
+    }
+
+    /// Nearest embedded vertex of every query (vertex-to-vertex conversion, §2.2.3); only
+    /// vertices used by some face are candidates.
+    ///
+    /// # Errors
+    /// `QueryLength` or `NonFiniteQuery`.
+    pub fn nearest_vertices(&self, queries: &[f64]) -> Result<(Vec<u32>, Vec<f64>)> {
+        let r = self.nearest_vertices_with_stats(queries)?;
+        Ok((r.vertices, r.sq_dist))
+    }
+
+    /// [`Projector::nearest_vertices`] with the method used and timings.
+    ///
+    /// # Errors
+    /// `QueryLength` or `NonFiniteQuery`.
+    pub fn nearest_vertices_with_stats(&self, queries: &[f64]) -> Result<NearestVertices> {
+        let n = self.mesh.check_queries(queries)?;
+        let t0 = Instant::now();
+        let (h, method): (Vec<NearestHit>, _) =
+            nearest_all(self.mesh, &self.verts, queries, self.opts.nearest, self.opts.parallel);
+        let ex = h.iter().map(|x| x.examined as f64).sum::<f64>() / n.max(1) as f64;
+        let (vertices, sq_dist) = h.into_iter().map(|x| (x.vertex, x.sq_dist)).unzip();
+        Ok(NearestVertices {
+            vertices,
+            sq_dist,
+            method,
+            vertices_examined_mean: ex,
+            time_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Nearest-vertex conversion expressed as surface points (a corner of a face incident to
+    /// the nearest vertex), ready for a `PreciseMap`.
+    ///
+    /// # Errors
+    /// `QueryLength` or `NonFiniteQuery`.
+    pub fn project_to_vertices(&self, queries: &[f64]) -> Result<Vec<SurfacePoint>> {
+        let (v, _) = self.nearest_vertices(queries)?;
+        Ok(v.iter()
+            .map(|&v| {
+                let (f, c) = self.vertex_face[v as usize];
+                SurfacePoint::at_corner(f, c as usize)
+            })
+            .collect())
+    }
+
+    /// Best-first search of the face tree for `p` (internal units) with the initial upper
+    /// bound `bound` on the squared distance.
+    fn search(&self, p: &[f64], bound: f64, sc: &mut Scratch) -> Hit {
+        let mesh = self.mesh;
+        let t = &self.faces;
+        let margin = |best: f64| best + 1e-12 * (best + self.lmax2_global);
+        let mut hit = Hit {
+            face: u32::MAX,
+            s: 0.0,
+            t: 0.0,
+            q: f64::INFINITY,
+            examined: 0,
+            culled: 0,
+            nodes: 1,
+        };
+        let mut ub = margin(bound);
+        sc.heap.clear();
+        let lb0 = t.lower_bound_sq(0, p);
+        if lb0 <= ub {
+            sc.heap.push(Reverse((OrdF64(lb0), 0)));
+        }
+        while let Some(Reverse((OrdF64(lb), i))) = sc.heap.pop() {
+            if lb > ub {
+                break;
+            }
+            let nd = t.nodes[i as usize];
+            if nd.count > 0 {
+                sc.cache.clear();
+                for &f in &t.order[nd.start as usize..(nd.start + nd.count) as usize] {
+                    let fv = mesh.faces[f as usize];
+                    if self.opts.thesis_face_test {
+                        // App. A.2: δmin(f) − lmax(f) ≤ Δ, vertex distances cached per leaf.
+                        let mut dmin2 = f64::INFINITY;
+                        for &v in &fv {
+                            let d = match sc.cache.iter().find(|x| x.0 == v) {
+                                Some(x) => x.1,
+                                None => {
+                                    let d = sq_dist(mesh.row(v as usize), p);
+                                    sc.cache.push((v, d));
+                                    d
+                                }
+                            };
+                            dmin2 = dmin2.min(d);
+                        }
+                        let l = dmin2.sqrt() - self.lmax[f as usize];
+                        if l > 0.0 && l * l > ub {
+                            hit.culled += 1;
+                            continue;
+                        }
+                    }
+                    let [a, b, c] = fv.map(|v| mesh.row(v as usize));
+                    let (d, e, ff) = query_gram(p, a, b, c);
+                    let (s, tt, q) = solve_gram(&self.grams[f as usize], d, e, ff);
+                    hit.examined += 1;
+                    if q < hit.q || (q == hit.q && f < hit.face) {
+                        hit = Hit {
+                            face: f,
+                            s,
+                            t: tt,
+                            q,
+                            ..hit
+                        };
+                        ub = ub.min(margin(q));
+                    }
+                }
+            } else {
+                for ch in [i + 1, nd.right] {
+                    hit.nodes += 1;
+                    let l = t.lower_bound_sq(ch as usize, p);
+                    if l <= ub {
+                        sc.heap.push(Reverse((OrdF64(l), ch)));
+                    }
+                }
+            }
+        }
+        hit
+    }
+}
+
+/// Projects every query onto the embedded mesh by examining all faces (the reference the
+/// accelerated search must match; for tests and benchmarks). Ties go to the smallest face
+/// index. Parallel over queries.
+///
+/// # Errors
+/// `QueryLength` or `NonFiniteQuery`.
+pub fn exhaustive_project(mesh: &EmbeddedMesh, queries: &[f64]) -> Result<Projection> {
+    let n = mesh.check_queries(queries)?;
+    let t0 = Instant::now();
+    let grams: Vec<FaceGram> = mesh
+        .faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|v| mesh.row(v as usize));
+            face_gram(a, b, c)
+        })
+        .collect();
+    let res: Vec<(SurfacePoint, f64)> = queries
+        .par_chunks_exact(mesh.k)
+        .map_init(Vec::new, |buf, q| {
+            let p = mesh.load_query(q, buf).to_vec();
+            let mut best = (u32::MAX, 0.0, 0.0, f64::INFINITY);
+            for (f, fv) in mesh.faces.iter().enumerate() {
+                let [a, b, c] = fv.map(|v| mesh.row(v as usize));
+                let (d, e, ff) = query_gram(&p, a, b, c);
+                let (s, t, qq) = solve_gram(&grams[f], d, e, ff);
+                if qq < best.3 {
+                    best = (f as u32, s, t, qq);
+                }
+            }
+            let w = bary_from_st(best.1, best.2);
+            let [a, b, c] = mesh.faces[best.0 as usize].map(|v| mesh.row(v as usize));
+            (SurfacePoint::new(best.0, w), sq_dist_bary(&p, a, b, c, w))
+        })
+        .collect();
+    let dt = t0.elapsed().as_secs_f64();
+    let nf = mesh.n_faces();
+    let (points, sq_dist) = res.into_iter().unzip();
+    Ok(Projection {
+        points,
+        sq_dist,
+        stats: ProjectionStats {
+            n_queries: n,
+            n_faces: nf,
+            faces_examined_mean: nf as f64,
+            faces_examined_max: nf,
+            fraction_faces_examined: 1.0,
+            faces_culled_mean: 0.0,
+            nodes_visited_mean: 0.0,
+            nearest_method: None,
+            vertices_examined_mean: 0.0,
+            time_nearest_s: 0.0,
+            time_faces_s: dt,
+            time_total_s: dt,
+        },
+    })
+}

@@ -1,0 +1,302 @@
+//! Accelerated projection vs exhaustive search on generated meshes embedded in R^k.
+
+use noniso_project::{
+    EmbeddedMesh, NearestMethod, ProjectError, ProjectOptions, Projector, exhaustive_project,
+    project_point_triangle,
+};
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+use std::f64::consts::TAU;
+
+/// Torus grid with `n × m` vertices; returns faces and the (u, v) angles of the vertices.
+fn torus(n: usize, m: usize) -> (Vec<[u32; 3]>, Vec<(f64, f64)>) {
+    let mut uv = Vec::new();
+    for i in 0..n {
+        for j in 0..m {
+            uv.push((TAU * i as f64 / n as f64, TAU * j as f64 / m as f64));
+        }
+    }
+    let id = |i: usize, j: usize| ((i % n) * m + (j % m)) as u32;
+    let mut f = Vec::new();
+    for i in 0..n {
+        for j in 0..m {
+            f.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            f.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    (f, uv)
+}
+
+/// k smooth periodic functions cos(a u + b v + θ) with low frequencies growing like √j
+/// (a spectral-like embedding).
+struct SmoothEmbedding {
+    params: Vec<(f64, f64, f64, f64)>,
+}
+
+impl SmoothEmbedding {
+    fn new(k: usize, rng: &mut SmallRng) -> Self {
+        let params = (0..k)
+            .map(|j| {
+                let fmax = 1 + ((j as f64).sqrt() as i32);
+                let a = rng.random_range(-fmax..=fmax) as f64;
+                let b = rng.random_range(-fmax..=fmax) as f64;
+                (a, b, rng.random_range(0.0..TAU), 1.0 / (1.0 + j as f64).sqrt())
+            })
+            .collect();
+        Self { params }
+    }
+    fn eval(&self, u: f64, v: f64, out: &mut Vec<f64>) {
+        for &(a, b, th, amp) in &self.params {
+            out.push(amp * (a * u + b * v + th).cos());
+        }
+    }
+}
+
+fn smooth_case(k: usize, n: usize, nq: usize, noise: f64, seed: u64) -> (EmbeddedMesh, Vec<f64>) {
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let (faces, uv) = torus(n, n + 3);
+    let emb = SmoothEmbedding::new(k, &mut rng);
+    let mut coords = Vec::new();
+    for &(u, v) in &uv {
+        emb.eval(u, v, &mut coords);
+    }
+    let mut q = Vec::new();
+    for _ in 0..nq {
+        let (u, v) = (rng.random_range(0.0..TAU), rng.random_range(0.0..TAU));
+        let s = q.len();
+        emb.eval(u, v, &mut q);
+        for x in &mut q[s..] {
+            *x += noise * rng.random_range(-1.0..1.0);
+        }
+    }
+    (EmbeddedMesh::new(&faces, coords, k).unwrap(), q)
+}
+
+fn assert_same(mesh: &EmbeddedMesh, q: &[f64], opts: &ProjectOptions) -> f64 {
+    let p = Projector::new(mesh, opts);
+    let fast = p.project(q).unwrap();
+    let slow = exhaustive_project(mesh, q).unwrap();
+    assert_eq!(fast.points.len(), q.len() / mesh.dim());
+    let mut face_diff = 0;
+    for i in 0..fast.points.len() {
+        let (a, b) = (fast.sq_dist[i], slow.sq_dist[i]);
+        assert!(
+            (a - b).abs() <= 1e-12 * b.max(1e-300) + 1e-15,
+            "query {i}: fast {a} vs exhaustive {b}"
+        );
+        if fast.points[i].face != slow.points[i].face {
+            // Allowed only for a tie: the exhaustive face must give the same distance.
+            face_diff += 1;
+        }
+        assert!((fast.points[i].bary.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+    // Same Gram arithmetic and the same tie rule: the faces agree exactly here.
+    assert_eq!(face_diff, 0);
+    assert!(fast.stats.faces_examined_max >= 1);
+    fast.stats.fraction_faces_examined
+}
+
+#[test]
+fn matches_exhaustive_on_spectral_like_embeddings() {
+    for (k, noise, seed) in [(3, 0.05, 1), (6, 0.02, 2), (16, 0.05, 3), (60, 0.02, 4), (120, 0.1, 5)]
+    {
+        let (mesh, q) = smooth_case(k, 24, 600, noise, seed);
+        let frac = assert_same(&mesh, &q, &ProjectOptions::default());
+        // Not a scan of all faces: the culling must prune.
+        assert!(frac < 0.5, "k={k}: examined {frac} of the faces");
+    }
+}
+
+#[test]
+fn matches_exhaustive_on_random_high_dimensional_coordinates() {
+    let mut rng = SmallRng::seed_from_u64(9);
+    let (faces, uv) = torus(12, 13);
+    for k in [2usize, 30, 300] {
+        let coords: Vec<f64> = (0..uv.len() * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mesh = EmbeddedMesh::new(&faces, coords, k).unwrap();
+        let q: Vec<f64> = (0..300 * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+        assert_same(&mesh, &q, &ProjectOptions::default());
+    }
+}
+
+#[test]
+fn options_do_not_change_the_result() {
+    let (mesh, q) = smooth_case(30, 20, 500, 0.05, 11);
+    let base = Projector::new(&mesh, &ProjectOptions::default()).project(&q).unwrap();
+    let mut variants = Vec::new();
+    for (nearest, use_dm, thesis, leaf, par) in [
+        (NearestMethod::Tree, true, false, 1, true),
+        (NearestMethod::BruteForce, true, true, 16, true),
+        (NearestMethod::Auto, false, false, 4, false),
+        (NearestMethod::Auto, true, true, 4, false),
+    ] {
+        let mut o = ProjectOptions::default();
+        o.nearest = nearest;
+        o.use_delta_min = use_dm;
+        o.thesis_face_test = thesis;
+        o.face_leaf_size = leaf;
+        o.parallel = par;
+        variants.push((o.clone(), Projector::new(&mesh, &o).project(&q).unwrap()));
+    }
+    for (o, r) in &variants {
+        assert_eq!(r.points, base.points, "{o:?}");
+        assert_eq!(r.sq_dist, base.sq_dist, "{o:?}");
+    }
+    // The thesis test rejects some faces when leaves are large.
+    assert!(variants[1].1.stats.faces_culled_mean > 0.0);
+}
+
+#[test]
+fn nearest_vertex_methods_agree_with_brute_force() {
+    let mut rng = SmallRng::seed_from_u64(21);
+    for (k, smooth) in [(3usize, true), (40, true), (100, false)] {
+        let (mesh, q) = if smooth {
+            smooth_case(k, 20, 400, 0.1, 30 + k as u64)
+        } else {
+            let (faces, uv) = torus(15, 15);
+            let c: Vec<f64> = (0..uv.len() * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let q: Vec<f64> = (0..400 * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+            (EmbeddedMesh::new(&faces, c, k).unwrap(), q)
+        };
+        let mut results = Vec::new();
+        for m in [NearestMethod::Tree, NearestMethod::BruteForce, NearestMethod::Auto] {
+            let mut o = ProjectOptions::default();
+            o.nearest = m;
+            results.push(Projector::new(&mesh, &o).nearest_vertices(&q).unwrap());
+        }
+        for (i, p) in q.chunks_exact(k).enumerate() {
+            let mut best = (f64::INFINITY, 0u32);
+            for v in 0..mesh.n_vertices() {
+                let d: f64 = mesh.vertex(v).iter().zip(p).map(|(a, b)| (a - b) * (a - b)).sum();
+                if d < best.0 {
+                    best = (d, v as u32);
+                }
+            }
+            for r in &results {
+                assert_eq!(r.0[i], best.1, "k={k} query {i}");
+                assert_eq!(r.1[i], best.0);
+            }
+        }
+    }
+}
+
+#[test]
+fn brute_force_survives_cancellation_far_from_the_origin() {
+    // All points offset by 1e6: ‖a‖² + ‖b‖² − 2ab cancels catastrophically; the exact
+    // recomputation of near-ties must still find the true nearest vertex.
+    let mut rng = SmallRng::seed_from_u64(4);
+    let (faces, uv) = torus(10, 10);
+    let k = 8;
+    let c: Vec<f64> = (0..uv.len() * k).map(|_| 1e6 + rng.random_range(-1e-3..1e-3)).collect();
+    let q: Vec<f64> = (0..200 * k).map(|_| 1e6 + rng.random_range(-1e-3..1e-3)).collect();
+    let mesh = EmbeddedMesh::new(&faces, c, k).unwrap();
+    let mut o = ProjectOptions::default();
+    o.nearest = NearestMethod::BruteForce;
+    let (bv, _) = Projector::new(&mesh, &o).nearest_vertices(&q).unwrap();
+    o.nearest = NearestMethod::Tree;
+    let (tv, td) = Projector::new(&mesh, &o).nearest_vertices(&q).unwrap();
+    assert_eq!(bv, tv);
+    for (i, p) in q.chunks_exact(k).enumerate() {
+        let best = (0..mesh.n_vertices())
+            .map(|v| mesh.vertex(v).iter().zip(p).map(|(a, b)| (a - b) * (a - b)).sum::<f64>())
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(td[i], best);
+    }
+}
+
+#[test]
+fn block_weights_equal_scaled_coordinates() {
+    let (mesh, q) = smooth_case(16, 16, 300, 0.05, 8);
+    let blocks = [(8usize, 4.0), (8usize, 0.25)];
+    let s: Vec<f64> = (0..16).map(|j| if j < 8 { 2.0 } else { 0.5 }).collect();
+    let scaled_coords: Vec<f64> = (0..mesh.n_vertices())
+        .flat_map(|v| mesh.vertex(v).into_iter().zip(&s).map(|(x, s)| x * s).collect::<Vec<_>>())
+        .collect();
+    let scaled_q: Vec<f64> = q.chunks_exact(16).flat_map(|r| r.iter().zip(&s).map(|(x, s)| x * s)).collect();
+    let plain = EmbeddedMesh::new(mesh.faces(), scaled_coords, 16).unwrap();
+    let weighted = mesh.clone().with_block_weights(&blocks).unwrap();
+    let a = Projector::new(&weighted, &ProjectOptions::default()).project(&q).unwrap();
+    let b = Projector::new(&plain, &ProjectOptions::default()).project(&scaled_q).unwrap();
+    let unweighted = Projector::new(&mesh, &ProjectOptions::default()).project(&q).unwrap();
+    for i in 0..a.points.len() {
+        assert_eq!(a.points[i].face, b.points[i].face);
+        assert!((a.sq_dist[i] - b.sq_dist[i]).abs() <= 1e-12 * b.sq_dist[i] + 1e-15);
+    }
+    // The weighting matters (otherwise this test would not test anything).
+    assert!(a.points.iter().zip(&unweighted.points).any(|(x, y)| x.face != y.face));
+}
+
+#[test]
+fn degenerate_faces_and_unreferenced_vertices() {
+    // A strip with a collinear face, a repeated-vertex face and an unreferenced vertex that is
+    // the closest vertex to every query (it must not be used as Δmin).
+    let k = 5;
+    let mut rng = SmallRng::seed_from_u64(2);
+    let mut coords = Vec::new();
+    let nv = 40;
+    for i in 0..nv {
+        let mut row = vec![0.0; k];
+        row[0] = (i / 2) as f64;
+        row[1] = (i % 2) as f64;
+        row[2] = 0.1 * ((i as f64) * 0.7).sin();
+        coords.extend(row);
+    }
+    // Vertex nv: unreferenced, placed at the query cloud's centre.
+    coords.extend([5.0, 0.5, 3.0, 0.0, 0.0]);
+    let mut faces: Vec<[u32; 3]> = Vec::new();
+    for i in 0..(nv as u32 - 2) {
+        faces.push([i, i + 1, i + 2]);
+    }
+    faces.push([0, 2, 4]); // collinear
+    faces.push([6, 6, 7]); // repeated vertex
+    let mesh = EmbeddedMesh::new(&faces, coords, k).unwrap();
+    let q: Vec<f64> = (0..200)
+        .flat_map(|_| {
+            vec![
+                5.0 + rng.random_range(-6.0..6.0),
+                0.5 + rng.random_range(-1.0..1.0),
+                3.0 + rng.random_range(-0.5..0.5),
+                rng.random_range(-0.1..0.1),
+                0.0,
+            ]
+        })
+        .collect();
+    assert_same(&mesh, &q, &ProjectOptions::default());
+    let p = Projector::new(&mesh, &ProjectOptions::default());
+    let (v, _) = p.nearest_vertices(&q).unwrap();
+    assert!(v.iter().all(|&v| (v as usize) < nv));
+    for sp in p.project_to_vertices(&q).unwrap().iter().zip(&v) {
+        assert_eq!(mesh.faces()[sp.0.face as usize][sp.0.bary.iter().position(|&w| w == 1.0).unwrap()], *sp.1);
+    }
+}
+
+#[test]
+fn single_triangle_matches_point_triangle() {
+    let mut rng = SmallRng::seed_from_u64(13);
+    let k = 9;
+    let c: Vec<f64> = (0..3 * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mesh = EmbeddedMesh::new(&[[0, 1, 2]], c.clone(), k).unwrap();
+    let q: Vec<f64> = (0..50 * k).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let r = Projector::new(&mesh, &ProjectOptions::default()).project(&q).unwrap();
+    for (i, p) in q.chunks_exact(k).enumerate() {
+        let (w, d) = project_point_triangle(p, &c[..k], &c[k..2 * k], &c[2 * k..]);
+        assert_eq!(r.points[i].bary, w);
+        assert_eq!(r.sq_dist[i], d);
+    }
+}
+
+#[test]
+fn bad_queries_are_typed_errors() {
+    let (mesh, _) = smooth_case(4, 6, 1, 0.0, 1);
+    let p = Projector::new(&mesh, &ProjectOptions::default());
+    assert_eq!(p.project(&[0.0; 5]).unwrap_err(), ProjectError::QueryLength { len: 5, k: 4 });
+    let mut q = vec![0.0; 8];
+    q[6] = f64::INFINITY;
+    assert!(matches!(
+        p.project(&q).unwrap_err(),
+        ProjectError::NonFiniteQuery { query: 1, coord: 2, .. }
+    ));
+    assert!(p.nearest_vertices(&q).is_err());
+    let empty = p.project(&[]).unwrap();
+    assert!(empty.points.is_empty());
+}
