@@ -9,6 +9,7 @@ const USAGE: &str = "usage: cargo xtask <command>
 
 commands:
   ci                 what .ci/run does: fmt check, clippy, tests, quick real-data checks
+  fixtures           regenerate fixtures/ from the generators in noniso-mesh
   data check         load and validate every mesh under the data directory, print a table
   suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
@@ -19,6 +20,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let res = match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
         ["data", "check", rest @ ..] => data::check(rest),
+        ["fixtures"] => write_fixtures(),
         ["-h"] | ["--help"] | ["help"] | [] => {
             println!("{USAGE}");
             Ok(())
@@ -32,4 +34,11 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn write_fixtures() -> Result<(), String> {
+    let dir = pyenv::workspace_root().join("fixtures");
+    let files = noniso_mesh::fixtures::write_all(&dir).map_err(|e| e.to_string())?;
+    println!("wrote {} files to {}", files.len(), dir.display());
+    Ok(())
 }

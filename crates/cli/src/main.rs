@@ -1,1 +1,37 @@
-fn main() {}
+//! `noniso`: the command-line tool. Each subcommand lives in its own module; `--json` prints a
+//! self-describing machine-readable result on stdout.
+
+mod info;
+mod util;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Non-isometric shape correspondence between triangle meshes.
+#[derive(Debug, Parser)]
+#[command(name = "noniso", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Counts, area, components, boundary loops, genus and the validation report of a mesh.
+    Info(info::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let res = match cli.command {
+        Command::Info(a) => info::run(a),
+    };
+    match res {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("noniso: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

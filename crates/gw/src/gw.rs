@@ -235,7 +235,13 @@ fn check_gw_opts(o: &GwOptions) -> Result<()> {
     check_opts(&o.sinkhorn)
 }
 
-/// Entropic GW (Alg. C.1) from `start` (default Γ⁰ = 1/m, the product coupling).
+/// Entropic GW (Alg. C.1) from `start`.
+///
+/// Without `start`, Γ⁰ is the projection of exp(−(e0_i − e_k)²/α) where e0 = D0μ0/m and
+/// e = Dμ/m are the eccentricities (mean distances): the product coupling is a fixed point of
+/// the iteration and cannot be used. That default Γ⁰ depends on D0; [`GwTape::backward`] treats
+/// Γ⁰ as a constant, so pass an explicit start when differentiating (the thesis warm-starts from
+/// the previous epoch's Γ, §5.2.2).
 ///
 /// # Errors
 /// Invalid options or a start of the wrong shape / with non-positive entries.
@@ -323,14 +329,34 @@ fn run(
     let dt = ColMat::from_ref(p.d.transpose());
     let dm = scale_rows(&dt, p.mu);
     let mut ws = SinkhornWorkspace::new(n0, n);
-    ws.kt
-        .data_mut()
-        .par_iter_mut()
-        .zip(log_gamma.data().par_iter())
-        .for_each(|(x, l)| *x = l.exp());
     let mut tmp = ColMat::zeros(n0, n);
     let mut x = ColMat::zeros(n0, n);
     let mut z = ColMat::zeros(n0, n);
+    if start.is_none() {
+        // Γ⁰ = Proj(exp(−(e0_i − e_k)²/α)) with the eccentricities e0 = D0μ0/m, e = Dμ/m: the
+        // product coupling 1/m is a fixed point of Alg. C.1 (its kernel is separable), so we
+        // start from the coupling that matches points of similar mean distance instead.
+        let e0: Vec<f64> = (0..n0)
+            .map(|i| (0..n0).map(|j| p.d0[(i, j)] * p.mu0[j]).sum::<f64>() / mass)
+            .collect();
+        let e: Vec<f64> = (0..n)
+            .map(|k| (0..n).map(|l| p.d[(k, l)] * p.mu[l]).sum::<f64>() / mass)
+            .collect();
+        z.par_cols_mut().enumerate().for_each(|(k, col)| {
+            for i in 0..n0 {
+                col[i] = -(e0[i] - e[k]).powi(2) / o.alpha;
+            }
+        });
+        let _ = project_in_place(&z, p.mu0, p.mu, &mut f, &mut g, &mut ws, &o.sinkhorn);
+        log_gamma.data_mut().copy_from_slice(z.data());
+        add_potentials(&mut log_gamma, &f, &g, 1.0);
+    } else {
+        ws.kt
+            .data_mut()
+            .par_iter_mut()
+            .zip(log_gamma.data().par_iter())
+            .for_each(|(x, l)| *x = l.exp());
+    }
     let mut prev = ColMat::zeros(n0, n);
     let mut tapes: Vec<ColMat> = Vec::new();
     if tape {

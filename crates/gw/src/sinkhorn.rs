@@ -38,6 +38,16 @@ pub struct SinkhornOptions {
     pub absorb_log: f64,
 }
 
+impl SinkhornOptions {
+    /// Default options with marginal tolerance `tol`.
+    pub fn with_tol(tol: f64) -> Self {
+        Self {
+            tol,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for SinkhornOptions {
     fn default() -> Self {
         Self {

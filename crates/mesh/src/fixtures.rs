@@ -444,3 +444,32 @@ pub fn all_meshes() -> Vec<(&'static str, TriMesh)> {
 pub fn all_pairs() -> Vec<FixturePair> {
     vec![sphere_pair(3, 14, 28), disk_pair(9, 12)]
 }
+
+/// Writes every fixture into `dir` (created if needed): `<name>.off` for single meshes and, per
+/// pair, `<pair>_source.off`, `<pair>_target.off`, `<pair>_gt.precise` (precise-map format)
+/// and `<pair>_gt.vmap` (nearest-corner vertex map, 0-based). Returns the written paths.
+pub fn write_all(dir: &std::path::Path) -> crate::Result<Vec<std::path::PathBuf>> {
+    use crate::io::{maps, write_mesh};
+    std::fs::create_dir_all(dir).map_err(|e| crate::MeshError::Io {
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let mut out = Vec::new();
+    for (name, m) in all_meshes() {
+        let p = dir.join(format!("{name}.off"));
+        write_mesh(&m, &p)?;
+        out.push(p);
+    }
+    for pair in all_pairs() {
+        let ps = dir.join(format!("{}_source.off", pair.name));
+        let pt = dir.join(format!("{}_target.off", pair.name));
+        let pg = dir.join(format!("{}_gt.precise", pair.name));
+        let pv = dir.join(format!("{}_gt.vmap", pair.name));
+        write_mesh(&pair.source, &ps)?;
+        write_mesh(&pair.target, &pt)?;
+        maps::write_precise_map(&pg, &pair.ground_truth, &pair.target)?;
+        maps::write_vertex_map(&pv, &pair.ground_truth.to_vertex_map(&pair.target), false)?;
+        out.extend([ps, pt, pg, pv]);
+    }
+    Ok(out)
+}

@@ -410,7 +410,7 @@ pub fn block_krylov_schur(
         } else {
             // Thick restart: V = [X_p, V_next], H = diag(θ_p).
             v.as_mut().subcols_mut(0, p).copy_from(x.as_ref());
-            let (mut left, right) = v.as_mut().split_at_col_mut(members);
+            let (left, right) = v.as_mut().split_at_col_mut(members);
             left.subcols_mut(p, b).copy_from(right.rb().subcols(0, b));
             h.fill(0.0);
             for i in 0..p {

@@ -161,8 +161,12 @@ impl<'a> FastMarching<'a> {
     pub fn distances_from_vertices(&self, sources: &[u32]) -> Vec<f64> {
         assert_sources(self.mesh.n_vertices(), sources);
         let mut d = vec![f64::INFINITY; self.mesh.n_vertices()];
-        let seeds: Vec<(u32, f64)> = sources.iter().map(|&s| (s, 0.0)).collect();
-        self.march(&mut d, &seeds);
+        let seeds: Vec<(u32, f64, u32)> = sources
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| (s, 0.0, i as u32))
+            .collect();
+        self.march_labeled(&mut d, &seeds);
         d
     }
 
@@ -185,10 +189,10 @@ impl<'a> FastMarching<'a> {
             );
             let x = p.position(self.mesh);
             for &c in &self.mesh.faces()[p.face as usize] {
-                seeds.push((c, dist(x, self.mesh.vertices()[c as usize])));
+                seeds.push((c, dist(x, self.mesh.vertices()[c as usize]), i as u32));
             }
         }
-        self.march(&mut d, &seeds);
+        self.march_labeled(&mut d, &seeds);
         d
     }
 
@@ -203,102 +207,120 @@ impl<'a> FastMarching<'a> {
         self.march(dist, &[(source, 0.0)]);
     }
 
-    /// Lowers `dist` with a march started from `seeds` (`(vertex, initial distance)`): vertices
-    /// are only updated where the new value is smaller than the current one.
+    /// Lowers `dist` with a march started from `seeds` (`(vertex, initial distance)`), all
+    /// seeds being parts of one source (e.g. the corners of the face holding a source point):
+    /// vertices are only updated where the new value is smaller than the current one.
     ///
     /// # Panics
     /// When `dist` does not have one entry per vertex or a seed is not a vertex.
     #[track_caller]
     pub fn march(&self, dist: &mut [f64], seeds: &[(u32, f64)]) {
+        let seeds: Vec<(u32, f64, u32)> = seeds.iter().map(|&(v, d)| (v, d, 0)).collect();
+        self.march_labeled(dist, &seeds);
+    }
+
+    /// The march with `(vertex, initial distance, source label)` seeds. Each vertex records the
+    /// label of the source its value came from, and triangle updates only combine corners with
+    /// the same label (edge updates are always allowed): where the fronts of two sources meet, a
+    /// virtual source fitted to both would be meaningless.
+    #[track_caller]
+    fn march_labeled(&self, dist: &mut [f64], seeds: &[(u32, f64, u32)]) {
         let n = self.mesh.n_vertices();
         assert_eq!(dist.len(), n, "one distance per vertex");
         let mut accepted = vec![false; n];
+        let mut label = vec![u32::MAX; n];
         let mut heap = BinaryHeap::new();
-        for &(s, d0) in seeds {
+        for &(s, d0, l) in seeds {
             assert!((s as usize) < n, "seed vertex {s} out of range");
             if d0 < dist[s as usize] {
                 dist[s as usize] = d0;
+                label[s as usize] = l;
                 heap.push(MinItem { d: d0, v: s });
             }
         }
+        let mut st = State {
+            dist,
+            accepted: &mut accepted,
+            label: &mut label,
+            heap: &mut heap,
+        };
         let vf = self.mesh.vertex_faces();
         let faces = self.mesh.faces();
-        while let Some(MinItem { d, v }) = heap.pop() {
+        while let Some(MinItem { d, v }) = st.heap.pop() {
             let vi = v as usize;
-            if accepted[vi] || d > dist[vi] {
+            if st.accepted[vi] || d > st.dist[vi] {
                 continue;
             }
-            accepted[vi] = true;
+            st.accepted[vi] = true;
             for &f in vf.of(vi) {
                 let t = faces[f as usize];
                 for c in 0..3 {
-                    if t[c] != v && !accepted[t[c] as usize] {
-                        self.update_corner(f as usize, c, dist, &accepted, &mut heap);
+                    if t[c] != v && !st.accepted[t[c] as usize] {
+                        self.update_corner(f as usize, c, &mut st);
                     }
                 }
             }
             for k in self.virtual_offsets[vi]..self.virtual_offsets[vi + 1] {
                 let (f, c) = self.virtual_users[k];
                 let t = faces[f as usize];
-                if !accepted[t[c as usize] as usize] {
-                    self.update_corner(f as usize, c as usize, dist, &accepted, &mut heap);
+                if !st.accepted[t[c as usize] as usize] {
+                    self.update_corner(f as usize, c as usize, &mut st);
                 }
             }
         }
     }
 
     /// Updates corner c of face f from its accepted neighbours in that face.
-    fn update_corner(
-        &self,
-        f: usize,
-        c: usize,
-        dist: &mut [f64],
-        accepted: &[bool],
-        heap: &mut BinaryHeap<MinItem>,
-    ) {
+    fn update_corner(&self, f: usize, c: usize, st: &mut State<'_>) {
         let t = self.mesh.faces()[f];
         let (vc, va, vb) = (t[c] as usize, t[(c + 1) % 3] as usize, t[(c + 2) % 3] as usize);
         let b = self.len[f][(c + 2) % 3]; // |CA|
         let a = self.len[f][(c + 1) % 3]; // |CB|
-        let (ka, kb) = (accepted[va], accepted[vb]);
-        let mut best = dist[vc];
+        let (ka, kb) = (st.accepted[va], st.accepted[vb]);
+        let (dist, label) = (&*st.dist, &*st.label);
+        let mut best = (dist[vc], label[vc]);
+        let mut offer = |x: f64, l: u32| {
+            if x < best.0 {
+                best = (x, l);
+            }
+        };
         if ka {
-            best = best.min(dist[va] + b);
+            offer(dist[va] + b, label[va]);
         }
         if kb {
-            best = best.min(dist[vb] + a);
+            offer(dist[vb] + a, label[vb]);
         }
-        let cos_c = self.cos[f][c];
         match self.split[f][c] {
             Some(s) => {
                 let vv = s.vertex as usize;
-                if accepted[vv] {
-                    let tv = dist[vv];
-                    best = best.min(tv + s.len);
-                    if ka {
+                if st.accepted[vv] {
+                    let (tv, lv) = (dist[vv], label[vv]);
+                    offer(tv + s.len, lv);
+                    if ka && label[va] == lv {
                         if let Some(x) = self.triangle(dist[va], tv, b, s.len, s.cos_a) {
-                            best = best.min(x);
+                            offer(x, lv);
                         }
                     }
-                    if kb {
+                    if kb && label[vb] == lv {
                         if let Some(x) = self.triangle(tv, dist[vb], s.len, a, s.cos_b) {
-                            best = best.min(x);
+                            offer(x, lv);
                         }
                     }
                 }
             }
             None => {
-                if ka && kb {
-                    if let Some(x) = self.triangle(dist[va], dist[vb], b, a, cos_c) {
-                        best = best.min(x);
+                if ka && kb && label[va] == label[vb] {
+                    if let Some(x) = self.triangle(dist[va], dist[vb], b, a, self.cos[f][c]) {
+                        offer(x, label[va]);
                     }
                 }
             }
         }
-        if best < dist[vc] {
-            dist[vc] = best;
-            heap.push(MinItem {
-                d: best,
+        if best.0 < st.dist[vc] {
+            st.dist[vc] = best.0;
+            st.label[vc] = best.1;
+            st.heap.push(MinItem {
+                d: best.0,
                 v: vc as u32,
             });
         }
@@ -311,6 +333,14 @@ impl<'a> FastMarching<'a> {
             FrontModel::Circular => circular_update(ta, tb, b, a, cos_c),
         }
     }
+}
+
+/// Mutable state of one march.
+struct State<'s> {
+    dist: &'s mut [f64],
+    accepted: &'s mut [bool],
+    label: &'s mut [u32],
+    heap: &'s mut BinaryHeap<MinItem>,
 }
 
 /// Geodesic distances from the nearest of `sources` by fast marching; `+inf` where unreachable.
@@ -365,7 +395,9 @@ fn planar_update(ta: f64, tb: f64, b: f64, a: f64, cos_c: f64) -> Option<f64> {
 /// side of AB from C, and T_C = |S|. With S = Mᵀλ and s = |S|², G λ = (s 1 + r) / 2 where
 /// r = (b² − T_A², a² − T_B²), and s = λᵀ G λ gives
 /// (1ᵀQ1) s² + (2·1ᵀQr − 4) s + rᵀQr = 0 (largest root = the far intersection).
-/// Causal iff λ ≥ 0 (S in the cone of the corner) and T_C ≥ max(T_A, T_B).
+/// Causal iff λ ≥ 0 (S in the cone of the corner, so the segment SC crosses AB). T_C may be
+/// below max(T_A, T_B) (C closer to S than A, e.g. next to a source inside a face); such a
+/// value is still the distance to the fitted source, and C is then accepted right away.
 fn circular_update(ta: f64, tb: f64, b: f64, a: f64, cos_c: f64) -> Option<f64> {
     let abc = a * b * cos_c;
     let det = a * a * b * b * (1.0 - cos_c * cos_c);
@@ -390,7 +422,7 @@ fn circular_update(ta: f64, tb: f64, b: f64, a: f64, cos_c: f64) -> Option<f64> 
     let (l0, l1) = adj_mul(b, a, abc, s + r0, s + r1);
     let tol = 1e-12 * det * (1.0 + s);
     let tc = s.sqrt();
-    if l0 < -tol || l1 < -tol || tc < ta.max(tb) {
+    if l0 < -tol || l1 < -tol {
         return None;
     }
     Some(tc)

@@ -37,6 +37,7 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 pub mod gltf;
+pub mod maps;
 pub mod obj;
 pub mod off;
 pub mod ply;

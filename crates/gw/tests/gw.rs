@@ -1,0 +1,224 @@
+//! Entropic GW (Alg. C.1) and its implicit gradient w.r.t. D0 (App. C) against central finite
+//! differences.
+
+mod common;
+use common::*;
+use faer::Mat;
+use noniso_gw::{GwOptions, GwProblem, GwStart, SinkhornOptions, entropic_gw, entropic_gw_taped};
+
+#[test]
+fn identical_point_sets_give_a_near_permutation() {
+    let mut r = rng(11);
+    let n = 40;
+    let pts = points(&mut r, n, 3);
+    // Source = the same points in a shuffled order: D = P D0 Pᵀ.
+    let mut perm: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = (rand::Rng::random::<u64>(&mut r) % (i as u64 + 1)) as usize;
+        perm.swap(i, j);
+    }
+    let shuffled: Vec<Vec<f64>> = perm.iter().map(|&i| pts[i].clone()).collect();
+    let d0 = dist(&pts);
+    let d = dist(&shuffled);
+    let mu = uniform(n);
+    let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu, &mu).unwrap();
+    let o = GwOptions::with(5e-4, 50);
+    let res = entropic_gw(&p, None, &o).unwrap();
+    assert!(res.info.all_projections_converged);
+    // Target point i is source point k with perm[k] = i.
+    let mut inv = vec![0; n];
+    for (k, &i) in perm.iter().enumerate() {
+        inv[i] = k;
+    }
+    let pi = res.coupling(&mu, &mu);
+    let mut on = 0.0;
+    for i in 0..n {
+        on += pi[(i, inv[i])];
+        let arg = (0..n)
+            .max_by(|&a, &b| pi[(i, a)].total_cmp(&pi[(i, b)]))
+            .unwrap();
+        assert_eq!(arg, inv[i], "row {i}");
+    }
+    assert!(on > 0.9, "mass on the permutation {on}");
+    // GW loss near 0, far below the product coupling's.
+    let prod: f64 = {
+        let mut s = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    for l in 0..n {
+                        s += (d0[(i, j)] - d[(k, l)]).powi(2);
+                    }
+                }
+            }
+        }
+        s / (n as f64).powi(4)
+    };
+    assert!(res.gw_loss < 0.02 * prod, "{} vs {prod}", res.gw_loss);
+}
+
+/// The GW objective of the product coupling equals the brute-force quadruple sum: a check of
+/// `gw_loss` on an arbitrary plan (0 iterations, explicit start).
+#[test]
+fn gw_loss_matches_brute_force() {
+    let mut r = rng(12);
+    let (n0, n) = (7, 9);
+    let d0 = dist(&points(&mut r, n0, 2));
+    let d = dist(&points(&mut r, n, 2));
+    let mu0 = random_measure(&mut r, n0);
+    let mu = random_measure(&mut r, n);
+    let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
+    let o = GwOptions::with(0.05, 3);
+    let res = entropic_gw(&p, None, &o).unwrap();
+    let pi = res.coupling(&mu0, &mu);
+    let mut s = 0.0;
+    let mut h = 0.0;
+    for i in 0..n0 {
+        for k in 0..n {
+            h -= pi[(i, k)] * res.gamma[(i, k)].ln();
+            for j in 0..n0 {
+                for l in 0..n {
+                    s += (d0[(i, j)] - d[(k, l)]).powi(2) * pi[(i, k)] * pi[(j, l)];
+                }
+            }
+        }
+    }
+    assert!((s - res.gw_loss).abs() < 1e-12, "{s} vs {}", res.gw_loss);
+    assert!((h - res.entropy).abs() < 1e-12);
+}
+
+struct Fd {
+    d0: Mat<f64>,
+    d: Mat<f64>,
+    mu0: Vec<f64>,
+    mu: Vec<f64>,
+    g0: Mat<f64>,
+    opts: GwOptions,
+}
+
+impl Fd {
+    fn new(seed: u64, n0: usize, n: usize, alpha: f64, eta: f64, iters: usize) -> Self {
+        let mut r = rng(seed);
+        let d0 = dist(&points(&mut r, n0, 2));
+        let d = dist(&points(&mut r, n, 3));
+        let mu0 = random_measure(&mut r, n0);
+        let mu = random_measure(&mut r, n);
+        let g0 = random_mat(&mut r, n0, n, 0.5, 1.5);
+        let mut opts = GwOptions::with(alpha, iters);
+        opts.eta = eta;
+        opts.sinkhorn = SinkhornOptions::with_tol(1e-14);
+        Self {
+            d0,
+            d,
+            mu0,
+            mu,
+            g0,
+            opts,
+        }
+    }
+    fn gamma(&self, d0: &Mat<f64>) -> Mat<f64> {
+        let p = GwProblem::new(d0.as_ref(), self.d.as_ref(), &self.mu0, &self.mu).unwrap();
+        let s = GwStart {
+            gamma: self.g0.as_ref(),
+            log_v: None,
+            log_w: None,
+        };
+        let res = entropic_gw(&p, Some(&s), &self.opts).unwrap();
+        assert!(res.info.all_projections_converged, "{:?}", res.info.history);
+        res.gamma
+    }
+}
+
+/// Loss 1: ⟨W, Γ⟩ (W random). Loss 2: ½‖Γ[μ]f − t‖² (an image-matching loss as in §5.2.1).
+fn losses(g: &Mat<f64>, w: &Mat<f64>, mu: &[f64], f: &[f64], t: &[f64]) -> (f64, f64, Mat<f64>, Mat<f64>) {
+    let (n0, n) = (g.nrows(), g.ncols());
+    let mut l1 = 0.0;
+    for k in 0..n {
+        for i in 0..n0 {
+            l1 += w[(i, k)] * g[(i, k)];
+        }
+    }
+    let img: Vec<f64> = (0..n0)
+        .map(|i| (0..n).map(|k| g[(i, k)] * mu[k] * f[k]).sum())
+        .collect();
+    let res: Vec<f64> = img.iter().zip(t).map(|(a, b)| a - b).collect();
+    let l2 = 0.5 * res.iter().map(|x| x * x).sum::<f64>();
+    let g2 = Mat::from_fn(n0, n, |i, k| res[i] * mu[k] * f[k]);
+    (l1, l2, w.clone(), g2)
+}
+
+fn fd_check(fd: &Fd, seed: u64) {
+    let (n0, n) = (fd.d0.nrows(), fd.d.nrows());
+    let mut r = rng(seed);
+    let w = random_mat(&mut r, n0, n, -1.0, 1.0);
+    let f: Vec<f64> = (0..n).map(|_| rand::Rng::random::<f64>(&mut r) - 0.5).collect();
+    let t: Vec<f64> = (0..n0).map(|_| rand::Rng::random::<f64>(&mut r) - 0.5).collect();
+    let p = GwProblem::new(fd.d0.as_ref(), fd.d.as_ref(), &fd.mu0, &fd.mu).unwrap();
+    let s = GwStart {
+        gamma: fd.g0.as_ref(),
+        log_v: None,
+        log_w: None,
+    };
+    let (res, tape) = entropic_gw_taped(&p, Some(&s), &fd.opts).unwrap();
+    let (_, _, dl1, dl2) = losses(&res.gamma, &w, &fd.mu, &f, &t);
+    let g1 = tape.backward(dl1.as_ref()).unwrap();
+    let g2 = tape.backward(dl2.as_ref()).unwrap();
+    let h = 1e-5;
+    let entries: Vec<(usize, usize)> = (0..8)
+        .map(|_| {
+            let i = (rand::Rng::random::<u64>(&mut r) % n0 as u64) as usize;
+            let j = (rand::Rng::random::<u64>(&mut r) % n0 as u64) as usize;
+            (i, j)
+        })
+        .chain([(3, 3)])
+        .collect();
+    for (loss_idx, grad) in [(0usize, &g1), (1usize, &g2)] {
+        let mut an = Vec::new();
+        let mut num = Vec::new();
+        for &(i, j) in &entries {
+            for sym in [false, true] {
+                let eval = |hh: f64| {
+                    let mut d0 = fd.d0.clone();
+                    d0[(i, j)] += hh;
+                    if sym && i != j {
+                        d0[(j, i)] += hh;
+                    }
+                    let g = fd.gamma(&d0);
+                    let (l1, l2, _, _) = losses(&g, &w, &fd.mu, &f, &t);
+                    if loss_idx == 0 { l1 } else { l2 }
+                };
+                num.push((eval(h) - eval(-h)) / (2.0 * h));
+                an.push(if sym && i != j {
+                    grad.d_d0_sym[(i, j)]
+                } else {
+                    grad.d_d0[(i, j)]
+                });
+            }
+        }
+        let nrm = an.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let err = an
+            .iter()
+            .zip(&num)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        let full: f64 = grad.d_d0.col_iter().flat_map(|c| c.iter().map(|x| x * x).collect::<Vec<_>>()).sum::<f64>().sqrt();
+        assert!(full > 1e-3, "loss {loss_idx}: gradient is (near) zero: {full}");
+        assert!(nrm > 1e-6 * full, "loss {loss_idx}: sampled entries are zero");
+        assert!(
+            err <= 1e-6 * nrm,
+            "loss {loss_idx}: relative FD error {} (analytic {an:?}, fd {num:?})",
+            err / nrm
+        );
+    }
+}
+
+#[test]
+fn gradient_matches_finite_differences_eta_one() {
+    fd_check(&Fd::new(21, 20, 26, 0.05, 1.0, 3), 5);
+}
+
+#[test]
+fn gradient_matches_finite_differences_eta_below_one() {
+    fd_check(&Fd::new(22, 24, 18, 0.04, 0.6, 4), 6);
+}

@@ -1,0 +1,243 @@
+//! Map files (docs/formats.md): vertex maps (one target vertex per source vertex per line,
+//! 0-based by default, 1-based for the published `.map`/`.vts` files), precise maps (header
+//! `# noniso precise-map v1 source_vertices=N target_vertices=M target_faces=F`, then one
+//! `face w0 w1 w2` line per source vertex), Matrix Market export of P12, and landmark files
+//! (`source_vertex target_vertex` per line).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::error::{MeshError, Result};
+use crate::io::atomic_write;
+use crate::map::{PreciseMap, SurfacePoint, VertexMap};
+use crate::trimesh::TriMesh;
+
+/// Header prefix that marks a precise-map file.
+pub const PRECISE_HEADER: &str = "# noniso precise-map v1";
+
+/// Either kind of map file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MapFile {
+    /// A vertex-to-vertex map.
+    Vertex(VertexMap),
+    /// A vertex-to-point map.
+    Precise(PreciseMap),
+}
+
+impl MapFile {
+    /// As a precise map (vertex maps become corner points).
+    pub fn to_precise(&self, target: &TriMesh) -> PreciseMap {
+        match self {
+            MapFile::Vertex(v) => v.to_precise(target),
+            MapFile::Precise(p) => p.clone(),
+        }
+    }
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        match self {
+            MapFile::Vertex(v) => v.targets.len(),
+            MapFile::Precise(p) => p.points.len(),
+        }
+    }
+    /// True when there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Writes a vertex map (0-based, or 1-based with `one_based`), atomically.
+pub fn write_vertex_map(path: impl AsRef<Path>, map: &VertexMap, one_based: bool) -> Result<()> {
+    let mut s = String::with_capacity(map.targets.len() * 6);
+    let off = one_based as u32;
+    for &t in &map.targets {
+        let _ = writeln!(s, "{}", t + off);
+    }
+    atomic_write(path.as_ref(), s.as_bytes())
+}
+
+/// Reads a vertex map; `one_based` says how the file counts. Values must be whole numbers.
+/// Length and range are checked by [`VertexMap::validate`] against meshes, or here when
+/// `expect` gives (source vertices, target vertices).
+pub fn read_vertex_map(path: impl AsRef<Path>, one_based: bool, expect: Option<(usize, usize)>) -> Result<VertexMap> {
+    let p = path.as_ref();
+    let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
+    let mut targets = Vec::new();
+    for (ln, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        let v: f64 = t
+            .split_whitespace()
+            .next()
+            .unwrap_or("")
+            .parse()
+            .map_err(|_| MeshError::parse(p, format!("line {}: bad vertex index {t:?}", ln + 1)))?;
+        if !v.is_finite() || v.fract() != 0.0 {
+            return Err(MeshError::parse(p, format!("line {}: {t:?} is not a vertex index", ln + 1)));
+        }
+        let v = v as i64 - one_based as i64;
+        if v < 0 {
+            return Err(MeshError::parse(
+                p,
+                format!(
+                    "line {}: index {t} is below the first vertex ({} -based file)",
+                    ln + 1,
+                    if one_based { 1 } else { 0 }
+                ),
+            ));
+        }
+        if let Some((_, nt)) = expect {
+            if v as usize >= nt {
+                return Err(MeshError::parse(
+                    p,
+                    format!("line {}: vertex {v} (0-based) but the target mesh has {nt} vertices", ln + 1),
+                ));
+            }
+        }
+        targets.push(v as u32);
+    }
+    if let Some((ns, _)) = expect {
+        if targets.len() != ns {
+            return Err(MeshError::parse(
+                p,
+                format!("map has {} rows but the source mesh has {ns} vertices", targets.len()),
+            ));
+        }
+    }
+    Ok(VertexMap { targets })
+}
+
+/// Writes a precise map with its header, atomically.
+pub fn write_precise_map(path: impl AsRef<Path>, map: &PreciseMap, target: &TriMesh) -> Result<()> {
+    let mut s = String::with_capacity(map.points.len() * 64);
+    let _ = writeln!(
+        s,
+        "{PRECISE_HEADER} source_vertices={} target_vertices={} target_faces={}",
+        map.points.len(),
+        target.n_vertices(),
+        target.n_faces()
+    );
+    for p in &map.points {
+        let _ = writeln!(s, "{} {:e} {:e} {:e}", p.face, p.bary[0], p.bary[1], p.bary[2]);
+    }
+    atomic_write(path.as_ref(), s.as_bytes())
+}
+
+fn header_field(h: &str, key: &str) -> Option<usize> {
+    h.split_whitespace()
+        .find_map(|t| t.strip_prefix(key)?.strip_prefix('=')?.parse().ok())
+}
+
+fn parse_precise(text: &str, p: &Path) -> Result<PreciseMap> {
+    let mut lines = text.lines().enumerate();
+    let (_, head) = lines.next().ok_or_else(|| MeshError::parse(p, "empty file"))?;
+    let n = header_field(head, "source_vertices")
+        .ok_or_else(|| MeshError::parse(p, "line 1: precise-map header lacks source_vertices=N"))?;
+    let mut points = Vec::with_capacity(n);
+    for (ln, line) in lines {
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        let mut it = t.split_whitespace();
+        let bad = || MeshError::parse(p, format!("line {}: expected `face w0 w1 w2`, found {t:?}", ln + 1));
+        let face: u32 = it.next().and_then(|s| s.parse().ok()).ok_or_else(bad)?;
+        let mut bary = [0.0; 3];
+        for w in &mut bary {
+            *w = it.next().and_then(|s| s.parse().ok()).ok_or_else(bad)?;
+        }
+        points.push(SurfacePoint { face, bary });
+    }
+    if points.len() != n {
+        return Err(MeshError::parse(
+            p,
+            format!("header says {n} source vertices but the file has {} rows (truncated?)", points.len()),
+        ));
+    }
+    Ok(PreciseMap { points })
+}
+
+/// Reads a precise map (the header is required).
+pub fn read_precise_map(path: impl AsRef<Path>) -> Result<PreciseMap> {
+    let p = path.as_ref();
+    let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
+    if !text.starts_with(PRECISE_HEADER) {
+        return Err(MeshError::parse(p, format!("missing the `{PRECISE_HEADER}` header")));
+    }
+    parse_precise(&text, p)
+}
+
+/// Reads either kind of map, telling them apart by the precise-map header (whatever the
+/// extension), and validates it against the meshes. `one_based` applies to vertex maps.
+pub fn read_map(path: impl AsRef<Path>, source: &TriMesh, target: &TriMesh, one_based: bool) -> Result<MapFile> {
+    let p = path.as_ref();
+    let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
+    let wrap = |e: MeshError| match e {
+        MeshError::Map(m) => MeshError::parse(p, m),
+        e => e,
+    };
+    if text.starts_with(PRECISE_HEADER) {
+        let m = parse_precise(&text, p)?;
+        m.validate(source, target).map_err(wrap)?;
+        Ok(MapFile::Precise(m))
+    } else {
+        let m = read_vertex_map(p, one_based, Some((source.n_vertices(), target.n_vertices())))?;
+        Ok(MapFile::Vertex(m))
+    }
+}
+
+/// Writes P12 as a Matrix Market coordinate file (1-based, real general), atomically.
+pub fn write_precise_map_mtx(path: impl AsRef<Path>, map: &PreciseMap, target: &TriMesh) -> Result<()> {
+    let t = map.triplets(target);
+    let mut s = String::with_capacity(t.len() * 32);
+    let _ = writeln!(s, "%%MatrixMarket matrix coordinate real general");
+    let _ = writeln!(s, "% noniso precise map P12: row = source vertex, column = target vertex");
+    let _ = writeln!(s, "{} {} {}", map.points.len(), target.n_vertices(), t.len());
+    for (r, c, v) in t {
+        let _ = writeln!(s, "{} {} {:e}", r + 1, c + 1, v);
+    }
+    atomic_write(path.as_ref(), s.as_bytes())
+}
+
+/// Reads landmark pairs `source_vertex target_vertex` (0-based unless `one_based`), checking
+/// the range against the meshes when given.
+pub fn read_landmarks(path: impl AsRef<Path>, one_based: bool, meshes: Option<(&TriMesh, &TriMesh)>) -> Result<Vec<(u32, u32)>> {
+    let p = path.as_ref();
+    let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
+    let mut out = Vec::new();
+    for (ln, line) in text.lines().enumerate() {
+        let t = line.split('#').next().unwrap_or("").trim();
+        if t.is_empty() {
+            continue;
+        }
+        let v: Vec<i64> = t
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|s| !s.is_empty())
+            .map(|s| s.parse::<i64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| MeshError::parse(p, format!("line {}: expected two vertex indices, found {t:?}", ln + 1)))?;
+        if v.len() != 2 {
+            return Err(MeshError::parse(p, format!("line {}: expected two vertex indices, found {t:?}", ln + 1)));
+        }
+        let (a, b) = (v[0] - one_based as i64, v[1] - one_based as i64);
+        if let Some((s, tg)) = meshes {
+            if a < 0 || a as usize >= s.n_vertices() || b < 0 || b as usize >= tg.n_vertices() {
+                return Err(MeshError::parse(
+                    p,
+                    format!(
+                        "line {}: landmark ({a}, {b}) out of range (source has {}, target {} vertices)",
+                        ln + 1,
+                        s.n_vertices(),
+                        tg.n_vertices()
+                    ),
+                ));
+            }
+        }
+        out.push((a as u32, b as u32));
+    }
+    if out.is_empty() {
+        return Err(MeshError::parse(p, "no landmarks found"));
+    }
+    Ok(out)
+}

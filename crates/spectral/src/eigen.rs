@@ -1,0 +1,474 @@
+//! The generalized symmetric eigenproblem W φ = λ A φ of the Laplace–Beltrami operator (W the
+//! weak cotangent Laplacian, A the lumped mass), solved for its first k eigenpairs by
+//! shift-invert block Krylov–Schur on T = A^{1/2}(W − σA)^{-1}A^{1/2}, with true-residual
+//! convergence and a Sylvester inertia check of the count. These eigenpairs are the spectral
+//! bases of the functional maps in §2.1.2 and the spectral embeddings of §2.2 of the thesis.
+//!
+//! Scaling: the problem is solved internally for the mass normalized to unit total (the mesh
+//! scaled to unit area), so the shift σ, the tolerance and the gap thresholds are
+//! scale-invariant; eigenvalues and eigenvectors are returned for the input scale
+//! (λ = λ̂ / ΣA, φ = φ̂ / √ΣA, φᵀAφ = I).
+//!
+//! Residual: for an A-normalized pair the reported relative residual is
+//! ρ = ‖Wφ − λAφ‖_{A⁻¹} / (|λ̂| + 1) with ‖r‖²_{A⁻¹} = Σ r_i²/a_i and λ̂ the unit-area
+//! eigenvalue (|λ − λ_true| ≤ ‖r‖_{A⁻¹} for the pencil, so ρ bounds the relative eigenvalue
+//! error).
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use faer::{Accum, Mat, MatRef, Par, Side};
+
+use crate::error::{Result, SpectralError};
+use crate::factor::{Inertia, SparseCholesky, SymbolicPattern, inertia, shifted_matrix};
+use crate::lanczos::{Control, LanczosOptions, RitzSnapshot, block_krylov_schur};
+use crate::op::ShiftInvertOp;
+use noniso_mesh::SparseMat;
+
+/// Options of [`generalized_eigen`].
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct EigenOptions {
+    /// Shift σ of the shift-invert operator, in unit-area units (the problem is solved for the
+    /// mass scaled to total 1). Must be below the spectrum (W PSD ⇒ any σ < 0). Default −1e-2,
+    /// the value pyFM/scipy users pass to `eigsh(..., sigma=-0.01)`.
+    pub shift: f64,
+    /// Convergence tolerance on the relative residual ρ = ‖Wφ − λAφ‖_{A⁻¹}/(|λ̂|+1).
+    /// Default 1e-10. A pair is accepted when ρ ≤ max(tol, floor) where
+    /// floor = 64 ε ‖S‖/(|λ̂|+1) is the rounding level of the residual itself
+    /// (S = Â^{-1/2} W Â^{-1/2}, ‖S‖ bounded by Gershgorin, ε = 2.2e-16); the floor matters for
+    /// fine meshes (‖S‖ grows like #V).
+    pub tol: f64,
+    /// Extra Ritz vectors kept beyond k at every restart; `None` = max(k/2, 20).
+    pub extra: Option<usize>,
+    /// Block size of the block Lanczos iteration. Default 16.
+    pub block_size: usize,
+    /// Basis size before a restart; `None` = max(2p, p + 3b) with p = k + extra.
+    pub basis_size: Option<usize>,
+    /// Maximum number of restarts. Default 100.
+    pub max_restarts: usize,
+    /// Verify the count with Sylvester's law of inertia (an LBLᵀ of W − τA). Default true.
+    pub check_inertia: bool,
+    /// How many times missed eigenvalues found by the inertia check are searched for again
+    /// (growing the kept set). Default 3.
+    pub max_rescues: usize,
+    /// Relative gap (λ̂_j − λ̂_{j−1})/(|λ̂_j|+1) required to place the inertia shift τ between
+    /// two computed eigenvalues. Default 1e-6.
+    pub gap_tol: f64,
+    /// Problems with at most this many rows are solved densely. Default 400.
+    pub dense_threshold: usize,
+    /// Seed of the random starting block. Default 0x5eed.
+    pub seed: u64,
+}
+
+impl Default for EigenOptions {
+    fn default() -> Self {
+        Self {
+            shift: -1e-2,
+            tol: 1e-10,
+            extra: None,
+            block_size: 16,
+            basis_size: None,
+            max_restarts: 100,
+            check_inertia: true,
+            max_rescues: 3,
+            gap_tol: 1e-6,
+            dense_threshold: 400,
+            seed: 0x5eed,
+        }
+    }
+}
+
+/// Result of the Sylvester count check: the number of eigenvalues below τ equals the number of
+/// negative pivots of an LBLᵀ factorization of W − τA.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InertiaCheck {
+    /// Shift τ (input scale), placed in a gap above λ_k.
+    pub tau: f64,
+    /// Number of computed eigenvalues below τ.
+    pub computed_below: usize,
+    /// Inertia of W − τA (its negative count = true number of eigenvalues below τ).
+    pub inertia: Inertia,
+    /// `inertia.negative == computed_below` and no pivot breakdown.
+    pub passed: bool,
+}
+
+/// Which solver produced the result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EigenMethod {
+    /// Dense symmetric eigendecomposition of A^{-1/2} W A^{-1/2} (small problems).
+    Dense,
+    /// Shift-invert block Krylov–Schur.
+    ShiftInvertLanczos,
+}
+
+/// Wall-clock timings in seconds.
+#[derive(Debug, Clone, Default)]
+pub struct EigenTimings {
+    /// Symbolic + numeric Cholesky of W − σA.
+    pub factorization: f64,
+    /// Operator applications (sparse triangular solves).
+    pub operator: f64,
+    /// Block Gram–Schmidt.
+    pub orthogonalization: f64,
+    /// Dense Rayleigh–Ritz problems.
+    pub rayleigh_ritz: f64,
+    /// Ritz vectors and restarts.
+    pub restart: f64,
+    /// True-residual evaluation.
+    pub residuals: f64,
+    /// Inertia factorizations.
+    pub inertia: f64,
+    /// Everything.
+    pub total: f64,
+}
+
+/// Convergence information.
+#[derive(Debug, Clone)]
+pub struct EigenInfo {
+    /// Solver used.
+    pub method: EigenMethod,
+    /// Restarts of the Krylov–Schur iteration.
+    pub restarts: usize,
+    /// Single-vector applications of the shift-invert operator.
+    pub applications: usize,
+    /// Basis size m and kept vectors p at the end.
+    pub basis_size: usize,
+    /// Kept Ritz vectors p = k + extra (+ growth from rescues).
+    pub kept: usize,
+    /// Relative residual ρ of every returned pair.
+    pub residuals: Vec<f64>,
+    /// Number of returned pairs with ρ ≤ max(tol, floor).
+    pub converged: usize,
+    /// Gershgorin bound of ‖S‖ = ‖Â^{-1/2} W Â^{-1/2}‖ (unit-area units) used for the floor.
+    pub operator_norm_bound: f64,
+    /// All k pairs converged and the inertia check (if enabled) passed.
+    pub success: bool,
+    /// The Sylvester check (None if disabled or dense).
+    pub inertia_check: Option<InertiaCheck>,
+    /// Times missed eigenvalues were searched for again.
+    pub rescues: usize,
+    /// Timings.
+    pub timings: EigenTimings,
+}
+
+/// First k eigenpairs of W φ = λ A φ.
+#[derive(Debug, Clone)]
+pub struct GeneralizedEigen {
+    /// Eigenvalues λ, ascending.
+    pub evals: Vec<f64>,
+    /// Eigenvectors (n × k), A-orthonormal, in the order of `evals`.
+    pub evecs: Mat<f64>,
+    /// Convergence information.
+    pub info: EigenInfo,
+}
+
+fn default_par() -> Par {
+    let t = rayon::current_num_threads();
+    if t <= 1 { Par::Seq } else { Par::rayon(t) }
+}
+
+/// Validates inputs; returns the total mass.
+fn validate(w: &SparseMat, mass: &[f64], k: usize) -> Result<f64> {
+    let n = w.nrows();
+    if w.ncols() != n {
+        return Err(SpectralError::Shape {
+            what: "W".into(),
+            expected: "a square matrix".into(),
+            got: format!("{} × {}", n, w.ncols()),
+        });
+    }
+    if mass.len() != n {
+        return Err(SpectralError::Shape {
+            what: "mass".into(),
+            expected: format!("{n} entries (rows of W)"),
+            got: format!("{} entries", mass.len()),
+        });
+    }
+    for (i, &m) in mass.iter().enumerate() {
+        if !(m > 0.0 && m.is_finite()) {
+            return Err(SpectralError::BadMass { index: i, value: m });
+        }
+    }
+    let wr = w.as_ref();
+    for col in 0..n {
+        if let Some(p) = wr.val_of_col(col).iter().position(|v| !v.is_finite()) {
+            return Err(SpectralError::NonFinite {
+                what: format!("W column {col}"),
+                index: wr.row_idx_of_col_raw(col)[p],
+            });
+        }
+    }
+    if k == 0 || k > n {
+        return Err(SpectralError::TooManyEigenpairs { requested: k, dim: n });
+    }
+    Ok(mass.iter().sum())
+}
+
+/// Gershgorin bound on the largest eigenvalue of Â^{-1/2} W Â^{-1/2}.
+fn gershgorin(w: &SparseMat, mhat: &[f64]) -> f64 {
+    let wr = w.as_ref();
+    let mut rows = vec![0.0; mhat.len()];
+    for col in 0..mhat.len() {
+        for (&r, &v) in wr.row_idx_of_col_raw(col).iter().zip(wr.val_of_col(col)) {
+            rows[r] += v.abs() / (mhat[r] * mhat[col]).sqrt();
+        }
+    }
+    rows.into_iter().fold(0.0, f64::max)
+}
+
+/// Acceptance threshold of a pair with unit-area eigenvalue `lam`.
+fn accept(tol: f64, norm_s: f64, lam: f64) -> f64 {
+    tol.max(64.0 * f64::EPSILON * norm_s / (lam.abs() + 1.0))
+}
+
+/// Relative residuals ρ_i of the pairs (λ̂_i, Φ_i) for (W, Â): ‖WΦ_i − λ̂_i ÂΦ_i‖_{Â⁻¹}/(|λ̂_i|+1).
+fn relative_residuals(
+    w: &SparseMat,
+    mass: &[f64],
+    lam: &[f64],
+    phi: MatRef<'_, f64>,
+    par: Par,
+) -> Vec<f64> {
+    let n = phi.nrows();
+    let mut wphi = Mat::<f64>::zeros(n, phi.ncols());
+    faer::sparse::linalg::matmul::sparse_dense_matmul(
+        wphi.as_mut(),
+        Accum::Replace,
+        w.as_ref(),
+        phi,
+        1.0,
+        par,
+    );
+    (0..phi.ncols())
+        .map(|j| {
+            let l = lam[j];
+            if !l.is_finite() {
+                return f64::INFINITY;
+            }
+            let mut s = 0.0;
+            for i in 0..n {
+                let r = wphi[(i, j)] - l * mass[i] * phi[(i, j)];
+                s += r * r / mass[i];
+            }
+            s.sqrt() / (l.abs() + 1.0)
+        })
+        .collect()
+}
+
+/// Computes the first `k` eigenpairs (smallest eigenvalues) of W φ = λ A φ for a symmetric
+/// positive semi-definite sparse `w` and a positive diagonal mass `mass`.
+///
+/// Small problems (n ≤ `dense_threshold`, or too small for a Krylov basis) are solved densely.
+/// Non-convergence is reported in `info.success`, not as an error.
+///
+/// # Errors
+/// Wrong shapes, non-positive or non-finite mass, non-finite W entries, k = 0 or k > n, or a
+/// failed Cholesky (W − σA not positive definite: W not PSD or σ not below the spectrum).
+pub fn generalized_eigen(
+    w: &SparseMat,
+    mass: &[f64],
+    k: usize,
+    opts: &EigenOptions,
+) -> Result<GeneralizedEigen> {
+    let t_total = Instant::now();
+    let total_mass = validate(w, mass, k)?;
+    let n = w.nrows();
+    let par = default_par();
+    let mhat: Vec<f64> = mass.iter().map(|m| m / total_mass).collect();
+    let extra = opts.extra.unwrap_or((k / 2).max(20));
+    let b = opts.block_size.max(1);
+    let p = (k + extra).min(n);
+    let m = opts.basis_size.unwrap_or((2 * p).max(p + 3 * b)).max(p + 2 * b);
+    let mut out = if n <= opts.dense_threshold || m + b > n {
+        dense_eigen(w, &mhat, k, opts)?
+    } else {
+        lanczos_eigen(w, &mhat, k, p, m, opts, par)?
+    };
+    // Back to the input scale.
+    for l in &mut out.evals {
+        *l /= total_mass;
+    }
+    let s = 1.0 / total_mass.sqrt();
+    out.evecs = &out.evecs * faer::Scale(s);
+    if let Some(c) = &mut out.info.inertia_check {
+        c.tau /= total_mass;
+    }
+    out.info.timings.total = t_total.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+fn dense_eigen(w: &SparseMat, mhat: &[f64], k: usize, opts: &EigenOptions) -> Result<GeneralizedEigen> {
+    let n = w.nrows();
+    let d: Vec<f64> = mhat.iter().map(|m| 1.0 / m.sqrt()).collect();
+    let mut s = Mat::<f64>::zeros(n, n);
+    let wr = w.as_ref();
+    for col in 0..n {
+        for (&r, &v) in wr.row_idx_of_col_raw(col).iter().zip(wr.val_of_col(col)) {
+            s[(r, col)] += v * d[r] * d[col];
+        }
+    }
+    let s = Mat::<f64>::from_fn(n, n, |i, j| 0.5 * (s[(i, j)] + s[(j, i)]));
+    let evd = s
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| SpectralError::DenseEigen(format!("{e:?}")))?;
+    let evals: Vec<f64> = (0..k).map(|i| evd.S()[i]).collect();
+    let u = evd.U();
+    let evecs = Mat::<f64>::from_fn(n, k, |i, j| u[(i, j)] * d[i]);
+    let residuals = relative_residuals(w, mhat, &evals, evecs.as_ref(), Par::Seq);
+    let norm_s = gershgorin(w, mhat);
+    let converged = residuals
+        .iter()
+        .zip(&evals)
+        .filter(|&(&r, &l)| r <= accept(opts.tol, norm_s, l))
+        .count();
+    Ok(GeneralizedEigen {
+        evals,
+        evecs,
+        info: EigenInfo {
+            method: EigenMethod::Dense,
+            restarts: 0,
+            applications: 0,
+            basis_size: n,
+            kept: k,
+            residuals,
+            converged,
+            operator_norm_bound: norm_s,
+            success: true,
+            inertia_check: None,
+            rescues: 0,
+            timings: EigenTimings::default(),
+        },
+    })
+}
+
+fn lanczos_eigen(
+    w: &SparseMat,
+    mhat: &[f64],
+    k: usize,
+    p: usize,
+    m: usize,
+    opts: &EigenOptions,
+    par: Par,
+) -> Result<GeneralizedEigen> {
+    let n = w.nrows();
+    let sigma = opts.shift;
+    let mut timings = EigenTimings::default();
+    let t0 = Instant::now();
+    let ksig = shifted_matrix(w, mhat, sigma);
+    let pattern = Arc::new(SymbolicPattern::new(&ksig)?);
+    let chol = SparseCholesky::new(pattern.clone(), &ksig, par)?;
+    timings.factorization = t0.elapsed().as_secs_f64();
+    let op = ShiftInvertOp::new(chol, mhat);
+    let inv_sqrt: Vec<f64> = mhat.iter().map(|m| 1.0 / m.sqrt()).collect();
+    let to_phi = |x: MatRef<'_, f64>| Mat::<f64>::from_fn(n, x.ncols(), |i, j| x[(i, j)] * inv_sqrt[i]);
+    let lam_of = |theta: f64| if theta > 0.0 { sigma + 1.0 / theta } else { f64::INFINITY };
+
+    let norm_s = gershgorin(w, mhat);
+    let mut rescues = 0usize;
+    let mut check: Option<InertiaCheck> = None;
+    let mut last_residuals: Vec<f64> = Vec::new();
+    let mut t_res = 0.0;
+    let mut t_inertia = 0.0;
+    let lopts = LanczosOptions {
+        block_size: opts.block_size.max(1),
+        basis_size: Some(m),
+        max_restarts: opts.max_restarts,
+        seed: opts.seed,
+    };
+    let mut monitor = |snap: &RitzSnapshot<'_>| -> Control {
+        let tr = Instant::now();
+        let pk = snap.vectors.ncols();
+        let lam: Vec<f64> = snap.theta[..pk].iter().map(|&t| lam_of(t)).collect();
+        let phi = to_phi(snap.vectors);
+        let res = relative_residuals(w, mhat, &lam, phi.as_ref(), par);
+        t_res += tr.elapsed().as_secs_f64();
+        let conv = res
+            .iter()
+            .zip(&lam)
+            .take_while(|&(&r, &l)| r <= accept(opts.tol, norm_s, l))
+            .count();
+        last_residuals = res;
+        if conv < k {
+            return Control::Continue;
+        }
+        if !opts.check_inertia {
+            return Control::Stop;
+        }
+        // Place τ in the first clear gap at or above λ_k among converged values; if none,
+        // between the last converged value and the next Ritz value.
+        let gap_ok = |lo: f64, hi: f64| (hi - lo) > opts.gap_tol * (hi.abs() + 1.0);
+        let mut j = None;
+        for jj in k..conv {
+            if gap_ok(lam[jj - 1], lam[jj]) {
+                j = Some(jj);
+                break;
+            }
+        }
+        let (jb, hi) = match j {
+            Some(jj) => (jj, lam[jj]),
+            None if conv == pk && snap.theta.len() > pk => (pk, lam_of(snap.theta[pk])),
+            None => return Control::Continue,
+        };
+        let ti = Instant::now();
+        let mut tau = 0.5 * (lam[jb - 1] + hi);
+        let mut inn = inertia(&pattern, &shifted_matrix(w, mhat, tau), par);
+        for attempt in 1..4 {
+            if inn.zero == 0 {
+                break;
+            }
+            tau = lam[jb - 1] + (hi - lam[jb - 1]) * (0.5 + 0.1 * attempt as f64);
+            inn = inertia(&pattern, &shifted_matrix(w, mhat, tau), par);
+        }
+        t_inertia += ti.elapsed().as_secs_f64();
+        let passed = inn.zero == 0 && inn.negative == jb;
+        check = Some(InertiaCheck {
+            tau,
+            computed_below: jb,
+            inertia: inn,
+            passed,
+        });
+        if !passed && inn.zero == 0 && inn.negative > jb && rescues < opts.max_rescues {
+            rescues += 1;
+            return Control::Grow(inn.negative - jb + opts.block_size.max(1));
+        }
+        Control::Stop
+    };
+    let outcome = block_krylov_schur(&op, p, &lopts, par, &mut monitor);
+    let st = outcome.stats;
+    timings.operator = st.time_operator;
+    timings.orthogonalization = st.time_orthogonalization;
+    timings.rayleigh_ritz = st.time_rayleigh_ritz;
+    timings.restart = st.time_restart;
+    timings.residuals = t_res;
+    timings.inertia = t_inertia;
+    let evals: Vec<f64> = outcome.theta[..k].iter().map(|&t| lam_of(t)).collect();
+    let evecs = to_phi(outcome.vectors.as_ref().subcols(0, k));
+    let residuals: Vec<f64> = last_residuals[..k].to_vec();
+    let converged = residuals
+        .iter()
+        .zip(&evals)
+        .filter(|&(&r, &l)| r <= accept(opts.tol, norm_s, l))
+        .count();
+    let success = converged == k
+        && st.stopped_by_monitor
+        && (!opts.check_inertia || check.is_some_and(|c| c.passed));
+    Ok(GeneralizedEigen {
+        evals,
+        evecs,
+        info: EigenInfo {
+            method: EigenMethod::ShiftInvertLanczos,
+            restarts: st.restarts,
+            applications: st.applications,
+            basis_size: st.basis_size,
+            kept: st.kept,
+            residuals,
+            converged,
+            operator_norm_bound: norm_s,
+            success,
+            inertia_check: check,
+            rescues,
+            timings,
+        },
+    })
+}
