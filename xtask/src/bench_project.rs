@@ -5,9 +5,9 @@
 //!
 //! Embedding (the spectral crate is not used here, so the bench has no eigensolver in it):
 //! `φ_j(x) = cos(ω_j·x + θ_j)`, j = 0..k, for 3-D positions x, with random directions ω_j of
-//! length `2π (1 + √j) / L` (L = bounding-box diagonal of the target) and random phases —
-//! unit-amplitude smooth functions whose frequency grows like √j, as Laplace–Beltrami
-//! eigenfunctions do on a surface (Weyl's law). The target mesh is embedded by its vertex
+//! length `√(4π (j + 1) / area)` and random phases — unit-amplitude smooth functions whose
+//! frequency is that of the j-th Laplace–Beltrami eigenfunction of a surface of that area
+//! (Weyl's law, λ_j ≈ 4π j / area). The target mesh is embedded by its vertex
 //! positions; the queries are the same functions evaluated at the vertices of *another* pose
 //! (FAUST tr_reg_001, TOSCA cat6), so they lie off the embedded surface like the rows of
 //! Ψ1 C12 in DND.
@@ -18,7 +18,8 @@ use noniso_project::{EmbeddedMesh, ProjectOptions, Projector, exhaustive_project
 use std::path::PathBuf;
 use std::time::Instant;
 
-const USAGE: &str = "usage: cargo xtask bench project [--quick] [--reps N] [--no-pyfm] [--exhaustive N]
+const USAGE: &str =
+    "usage: cargo xtask bench project [--quick] [--reps N] [--no-pyfm] [--exhaustive N]
 
   --quick          FAUST at k = 30 only, 3 repetitions
   --reps N         repetitions of our timings (median reported; default 5)
@@ -51,13 +52,13 @@ impl SplitMix {
 }
 
 /// The k smooth functions of the module doc.
-fn embedding(k: usize, diag: f64, seed: u64) -> Vec<([f64; 3], f64)> {
+fn embedding(k: usize, area: f64, seed: u64) -> Vec<([f64; 3], f64)> {
     let mut rng = SplitMix(seed);
     (0..k)
         .map(|j| {
             let mut w = [rng.normal(), rng.normal(), rng.normal()];
             let n = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-            let f = std::f64::consts::TAU * (1.0 + (j as f64).sqrt()) / diag;
+            let f = (4.0 * std::f64::consts::PI * (j + 1) as f64 / area).sqrt();
             for x in &mut w {
                 *x *= f / n;
             }
@@ -74,18 +75,6 @@ fn embed(points: &[[f64; 3]], emb: &[([f64; 3], f64)]) -> Vec<f64> {
         }
     }
     out
-}
-
-fn bbox_diag(m: &TriMesh) -> f64 {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for v in m.vertices() {
-        for d in 0..3 {
-            lo[d] = lo[d].min(v[d]);
-            hi[d] = hi[d].max(v[d]);
-        }
-    }
-    (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum::<f64>().sqrt()
 }
 
 struct Row {
@@ -128,7 +117,7 @@ fn run_case(
     n_exh: usize,
     pyfm: bool,
 ) -> Result<Row, String> {
-    let emb = embedding(k, bbox_diag(target), 0x5EED ^ k as u64);
+    let emb = embedding(k, target.total_area(), 0x5EED ^ k as u64);
     let coords = embed(target.vertices(), &emb);
     let queries = embed(query_pts, &emb);
     let mesh = EmbeddedMesh::new(target.faces(), coords.clone(), k).map_err(|e| e.to_string())?;
@@ -153,7 +142,10 @@ fn run_case(
     let mut pyfm_s = None;
     let mut pyfm_agree = None;
     if pyfm {
-        let dir = workspace_root().join("target").join("bench-project").join(format!("{case}-k{k}"));
+        let dir = workspace_root()
+            .join("target")
+            .join("bench-project")
+            .join(format!("{case}-k{k}"));
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let nv_ = target.n_vertices();
         let faces_f: Vec<f64> = target.faces().iter().flatten().map(|&x| x as f64).collect();
@@ -178,7 +170,9 @@ fn run_case(
         let pf = r("pyfm_faces.npy")?;
         let pd = r("pyfm_sqdist.npy")?;
         // Same face, and how much worse pyFM's distance is where it differs.
-        let same = (0..n_q).filter(|&i| pf[i] as u32 == res.points[i].face).count();
+        let same = (0..n_q)
+            .filter(|&i| pf[i] as u32 == res.points[i].face)
+            .count();
         let not_worse = (0..n_q)
             .filter(|&i| res.sq_dist[i] <= pd[i] * (1.0 + 1e-9) + 1e-15)
             .count();
@@ -249,9 +243,18 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let ks: &[usize] = if quick { &[30] } else { &[30, 60, 120] };
     let fq: Vec<[f64; 3]> = faust_q.vertices().iter().take(5000).copied().collect();
     for &k in ks {
-        cases.push(("faust tr_reg_000 <- tr_reg_001".into(), &faust_t, fq.clone(), k));
+        cases.push((
+            "faust tr_reg_000 <- tr_reg_001".into(),
+            &faust_t,
+            fq.clone(),
+            k,
+        ));
     }
-    let cat = if quick { None } else { Some((load("tosca_full/cat0.off")?, load("tosca_full/cat6.off")?)) };
+    let cat = if quick {
+        None
+    } else {
+        Some((load("tosca_full/cat0.off")?, load("tosca_full/cat6.off")?))
+    };
     if let Some((ct, cq)) = &cat {
         let n = cq.n_vertices();
         let q: Vec<[f64; 3]> = (0..5000).map(|i| cq.vertices()[i * n / 5000]).collect();
@@ -278,7 +281,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         );
         rows.push(r);
     }
-    println!("| case | k | faces | build (s) | precise (s) | nearest vertex (s) | precise / NV | exhaustive (s) | exhaustive / precise | pyFM (s) | pyFM / precise | faces examined mean (max) | fraction of faces | same face as pyFM |");
+    println!(
+        "| case | k | faces | build (s) | precise (s) | nearest vertex (s) | precise / NV | exhaustive (s) | exhaustive / precise | pyFM (s) | pyFM / precise | faces examined mean (max) | fraction of faces | same face as pyFM |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let (py, ratio, agree) = match (r.pyfm_s, r.pyfm_agree) {

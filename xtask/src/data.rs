@@ -10,12 +10,17 @@ use noniso_mesh::validate::MeshOptions;
 pub fn data_root() -> PathBuf {
     match std::env::var_os("NONISO_DATA") {
         Some(p) => PathBuf::from(p),
-        None => crate::pyenv::workspace_root().join("..").join("shared").join("data"),
+        None => crate::pyenv::workspace_root()
+            .join("..")
+            .join("shared")
+            .join("data"),
     }
 }
 
 fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
     let mut entries: Vec<_> = rd.flatten().map(|e| e.path()).collect();
     entries.sort();
     for p in entries {
@@ -91,7 +96,10 @@ pub fn check(args: &[&str]) -> Result<(), String> {
             .iter()
             .map(|(n, c)| format!("{c} {n}"))
             .collect();
-        let (nc, nb, genus) = match raw.clone().into_mesh(&MeshOptions::repairing().with_inconsistent_orientation(true)) {
+        let (nc, nb, genus) = match raw
+            .clone()
+            .into_mesh(&MeshOptions::repairing().with_inconsistent_orientation(true))
+        {
             Ok((m, _)) => (
                 m.n_components().to_string(),
                 m.boundary_loops().len().to_string(),
@@ -109,7 +117,11 @@ pub fn check(args: &[&str]) -> Result<(), String> {
             "{rel:<44} {:>7} {:>7} {nc:>5} {nb:>5} {genus:>5} {ms:>9.1}  {}",
             raw.vertices.len(),
             raw.faces.len(),
-            if problems.is_empty() { "ok".to_string() } else { problems.join(", ") }
+            if problems.is_empty() {
+                "ok".to_string()
+            } else {
+                problems.join(", ")
+            }
         );
     }
     println!(
@@ -122,6 +134,10 @@ pub fn check(args: &[&str]) -> Result<(), String> {
     if failures.is_empty() {
         Ok(())
     } else {
-        Err(format!("{} files failed: {}", failures.len(), failures.join(", ")))
+        Err(format!(
+            "{} files failed: {}",
+            failures.len(),
+            failures.join(", ")
+        ))
     }
 }

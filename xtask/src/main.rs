@@ -1,5 +1,6 @@
 //! `cargo xtask`: data checks, the integration suite, benchmarks and reproductions.
 
+mod bench_mesh;
 mod data;
 mod pyenv;
 
@@ -18,9 +19,15 @@ data directory: $NONISO_DATA, default ../shared/data (relative to the workspace 
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let res = match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
+    let res = match args
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>()
+        .as_slice()
+    {
         ["data", "check", rest @ ..] => data::check(rest),
         ["fixtures"] => write_fixtures(),
+        ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {
             println!("{USAGE}");
             Ok(())

@@ -49,7 +49,13 @@ pub fn python() -> Result<PathBuf, String> {
     }
     eprintln!("xtask: installing {} into the venv", PACKAGES.join(" "));
     let st = Command::new(&py)
-        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+        ])
         .args(PACKAGES)
         .status()
         .map_err(|e| format!("cannot run pip: {e}"))?;

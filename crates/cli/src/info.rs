@@ -70,9 +70,18 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         print_json(&out);
     } else {
         println!("{}", a.mesh.display());
-        println!("  vertices {}  faces {}", raw.vertices.len(), raw.faces.len());
+        println!(
+            "  vertices {}  faces {}",
+            raw.vertices.len(),
+            raw.faces.len()
+        );
         if let Ok((m, log)) = &loaded {
-            println!("  edges {}  area {:.6}  mean edge {:.6}", m.n_edges(), m.total_area(), m.mean_edge_length());
+            println!(
+                "  edges {}  area {:.6}  mean edge {:.6}",
+                m.n_edges(),
+                m.total_area(),
+                m.mean_edge_length()
+            );
             println!(
                 "  components {}  boundary loops {}  euler {}  genus {}  manifold {}",
                 m.n_components(),
@@ -92,7 +101,18 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         } else if let Err(e) = &loaded {
             println!("  not loadable even with repair: {e}");
         }
-        println!("  validation: {}", if valid { "ok".to_string() } else { report.to_string() });
+        println!(
+            "  validation: {}",
+            if valid {
+                "ok".to_string()
+            } else {
+                report.to_string()
+            }
+        );
     }
-    Ok(if valid { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if valid {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

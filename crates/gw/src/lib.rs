@@ -23,3 +23,5 @@ pub use gw::{
     GwInfo, GwIteration, GwOptions, GwProblem, GwResult, GwStart, GwTape, entropic_gw,
     entropic_gw_taped,
 };
+pub mod grid;
+pub use grid::{GridOptions, distorted_grid_points, grid_metric};

@@ -36,6 +36,10 @@ pub struct SinkhornOptions {
     /// Absorption threshold τ: scalings outside [e^-τ, e^τ] are moved into the log-potentials.
     /// Default 50.
     pub absorb_log: f64,
+    /// Over-relaxation ω ∈ [1, 2) of the scaling updates, v ← v^{1−ω} (1 ⊘ K(w⊙μ))^ω
+    /// (Thibault et al. 2017); ω = 1 is Alg. C.1 verbatim. Same fixed point, far fewer sweeps
+    /// for small α; halved automatically toward 1 whenever the violation grows. Default 1.6.
+    pub overrelaxation: f64,
 }
 
 impl SinkhornOptions {
@@ -54,6 +58,7 @@ impl Default for SinkhornOptions {
             max_iters: 20_000,
             tol: 1e-9,
             absorb_log: 50.0,
+            overrelaxation: 1.6,
         }
     }
 }
@@ -196,6 +201,13 @@ pub(crate) fn check_opts(opts: &SinkhornOptions) -> Result<()> {
             reason: "must be in (1, 600)",
         });
     }
+    if !(opts.overrelaxation >= 1.0 && opts.overrelaxation < 2.0) {
+        return Err(GwError::Parameter {
+            name: "sinkhorn.overrelaxation (omega)",
+            value: opts.overrelaxation,
+            reason: "must be in [1, 2)",
+        });
+    }
     Ok(())
 }
 
@@ -312,7 +324,7 @@ fn rebuild(
 /// One fused plain sweep on K̃: w-update column by column while accumulating K̃(z ⊙ μ) for
 /// the v-update. Returns the column-marginal violation of the state *before* the sweep, or
 /// `None` if a sum under/overflowed (the state is then left unchanged).
-fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> Option<f64> {
+fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Option<f64> {
     let n0 = ws.kt.nrows();
     let ncols = ws.kt.ncols();
     let kt = &ws.kt;
@@ -341,7 +353,11 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> Option<f64> {
                     ok = false;
                     break;
                 }
-                let zk = 1.0 / t;
+                let zk = if omega == 1.0 {
+                    1.0 / t
+                } else {
+                    zs[k].powf(1.0 - omega) * t.powf(-omega)
+                };
                 *znk = zk;
                 let s = zk * mu[k];
                 for i in 0..n0 {
@@ -371,10 +387,17 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> Option<f64> {
     if bad {
         return None;
     }
-    let err: f64 = ws.colerr.iter().sum();
+    let mut err: f64 = ws.colerr.iter().sum();
+    for i in 0..n0 {
+        err += mu0[i] * (ws.u[i] * ws.r[i] - 1.0).abs();
+    }
     std::mem::swap(&mut ws.zs, &mut ws.z_new);
     for i in 0..n0 {
-        ws.u[i] = 1.0 / ws.r[i];
+        ws.u[i] = if omega == 1.0 {
+            1.0 / ws.r[i]
+        } else {
+            ws.u[i].powf(1.0 - omega) * ws.r[i].powf(-omega)
+        };
     }
     Some(err)
 }
@@ -398,15 +421,22 @@ pub(crate) fn project_in_place(
     rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
     info.iterations = 1;
     info.absorptions = 1;
-    let mut converged = false;
+    let mut omega = opts.overrelaxation;
+    let mut prev_err = f64::INFINITY;
     while info.iterations < opts.max_iters.max(1) {
-        match sweep(mu0, mu, ws) {
+        match sweep(mu0, mu, ws, omega) {
             Some(err) => {
                 info.iterations += 1;
                 if err <= opts.tol * mass {
-                    converged = true;
                     break;
                 }
+                if err > 2.0 * prev_err && omega > 1.0 {
+                    omega = 1.0 + 0.7 * (omega - 1.0);
+                    if omega < 1.05 {
+                        omega = 1.0;
+                    }
+                }
+                prev_err = err;
                 let out = |x: &f64| *x < lo || *x > hi;
                 if ws.u.iter().any(out) || ws.zs.iter().any(out) {
                     absorb(f, g, ws);
@@ -423,7 +453,6 @@ pub(crate) fn project_in_place(
             }
         }
     }
-    let _ = converged;
     // Materialize Γ = [u] K̃ [z] in place, fold the scalings into (f, g) and measure both
     // marginals exactly.
     absorb(f, g, ws);

@@ -86,7 +86,10 @@ pub fn icosphere(subdivisions: u32) -> TriMesh {
 /// Unit UV (latitude–longitude) sphere with `n_lat` bands and `n_lon` segments, poles as single
 /// vertices. A tessellation unrelated to the icosphere's.
 pub fn uv_sphere(n_lat: usize, n_lon: usize) -> TriMesh {
-    assert!(n_lat >= 2 && n_lon >= 3, "uv_sphere needs n_lat >= 2, n_lon >= 3");
+    assert!(
+        n_lat >= 2 && n_lon >= 3,
+        "uv_sphere needs n_lat >= 2, n_lon >= 3"
+    );
     let mut v = vec![[0.0, 0.0, 1.0]];
     for i in 1..n_lat {
         let th = PI * i as f64 / n_lat as f64;
@@ -105,7 +108,12 @@ pub fn uv_sphere(n_lat: usize, n_lon: usize) -> TriMesh {
     }
     for i in 1..n_lat - 1 {
         for j in 0..n_lon {
-            let (a, b, c, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1));
+            let (a, b, c, d) = (
+                ring(i, j),
+                ring(i, j + 1),
+                ring(i + 1, j),
+                ring(i + 1, j + 1),
+            );
             if i % 2 == 1 {
                 f.push([a, c, d]);
                 f.push([a, d, b]);
@@ -225,14 +233,25 @@ pub fn enneper(rings: usize, radius: f64) -> TriMesh {
 
 /// Helix tube ("spring"): a tube of radius `r_tube` around a helix of radius `r_helix`, pitch
 /// `pitch` per turn, `turns` turns, open at both ends.
-pub fn helix_tube(turns: f64, r_helix: f64, pitch: f64, r_tube: f64, n_along: usize, n_around: usize) -> TriMesh {
+pub fn helix_tube(
+    turns: f64,
+    r_helix: f64,
+    pitch: f64,
+    r_tube: f64,
+    n_along: usize,
+    n_around: usize,
+) -> TriMesh {
     let mut v = Vec::with_capacity((n_along + 1) * n_around);
     let c = pitch / (2.0 * PI);
     let speed = (r_helix * r_helix + c * c).sqrt();
     for i in 0..=n_along {
         let t = 2.0 * PI * turns * i as f64 / n_along as f64;
         let p = [r_helix * t.cos(), r_helix * t.sin(), c * t];
-        let tan = [-r_helix * t.sin() / speed, r_helix * t.cos() / speed, c / speed];
+        let tan = [
+            -r_helix * t.sin() / speed,
+            r_helix * t.cos() / speed,
+            c / speed,
+        ];
         let nrm = [-t.cos(), -t.sin(), 0.0];
         let bin = [
             tan[1] * nrm[2] - tan[2] * nrm[1],
@@ -351,7 +370,10 @@ pub fn disk_pair(rings_src: usize, rings_tgt: usize) -> FixturePair {
         .collect();
     let (pt, ft) = disk_param(rings_tgt);
     let source = TriMesh::from_parts(ps.iter().map(|p| [p[0], p[1], 0.0]).collect(), fs);
-    let target = TriMesh::from_parts(pt.iter().map(|p| disk_bend_map(p[0], p[1])).collect(), ft.clone());
+    let target = TriMesh::from_parts(
+        pt.iter().map(|p| disk_bend_map(p[0], p[1])).collect(),
+        ft.clone(),
+    );
     let points = ps.iter().map(|&q| planar_locate(&pt, &ft, q)).collect();
     FixturePair {
         name: "disk_bend",

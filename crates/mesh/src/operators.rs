@@ -31,21 +31,81 @@ pub fn sparse_diagonal(d: &[f64]) -> SparseMat {
 
 /// The weak cotangent Laplacian W (#V × #V), symmetric PSD, W 1 = 0.
 pub fn cotan_laplacian(mesh: &TriMesh) -> SparseMat {
-    let n = mesh.n_vertices();
     let cots = corner_cotangents(mesh);
-    let mut t = Vec::with_capacity(mesh.n_faces() * 12);
-    for (f, tri) in mesh.faces().iter().enumerate() {
+    assemble_per_face(mesh, |f| {
+        let mut k = [[0.0; 3]; 3];
         for c in 0..3 {
-            let i = tri[(c + 1) % 3] as usize;
-            let j = tri[(c + 2) % 3] as usize;
+            let (i, j) = ((c + 1) % 3, (c + 2) % 3);
             let w = 0.5 * cots[f][c];
-            t.push((i, j, -w));
-            t.push((j, i, -w));
-            t.push((i, i, w));
-            t.push((j, j, w));
+            k[i][j] -= w;
+            k[j][i] -= w;
+            k[i][i] += w;
+            k[j][j] += w;
+        }
+        k
+    })
+}
+
+/// Column pointers and sorted row indices of the vertex–vertex pattern (each vertex with
+/// itself and its edge neighbours): the sparsity of W and of the Galerkin mass matrix.
+fn vertex_pattern(mesh: &TriMesh) -> (Vec<usize>, Vec<usize>) {
+    let n = mesh.n_vertices();
+    let mut count = vec![0usize; n + 1];
+    for t in mesh.faces() {
+        for &v in t {
+            count[v as usize + 1] += 3;
         }
     }
-    sparse_from_triplets(n, n, &t)
+    for i in 0..n {
+        count[i + 1] += count[i];
+    }
+    let mut fill = count.clone();
+    let mut raw = vec![0usize; count[n]];
+    for t in mesh.faces() {
+        for &v in t {
+            for &u in t {
+                raw[fill[v as usize]] = u as usize;
+                fill[v as usize] += 1;
+            }
+        }
+    }
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx = Vec::with_capacity(raw.len() / 2 + n);
+    col_ptr.push(0);
+    for v in 0..n {
+        let seg = &mut raw[count[v]..count[v + 1]];
+        seg.sort_unstable();
+        let mut last = usize::MAX;
+        for &u in seg.iter() {
+            if u != last {
+                row_idx.push(u);
+                last = u;
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx)
+}
+
+/// Assembles Σ_f (local 3 × 3 matrix of face f, indexed by its corners) directly into the
+/// compressed vertex pattern, without a triplet sort.
+fn assemble_per_face(mesh: &TriMesh, local: impl Fn(usize) -> [[f64; 3]; 3]) -> SparseMat {
+    let n = mesh.n_vertices();
+    let (col_ptr, row_idx) = vertex_pattern(mesh);
+    let mut val = vec![0.0; row_idx.len()];
+    for (f, t) in mesh.faces().iter().enumerate() {
+        let k = local(f);
+        for (c, &col) in t.iter().enumerate() {
+            let (s, e) = (col_ptr[col as usize], col_ptr[col as usize + 1]);
+            let rows = &row_idx[s..e];
+            for (r, &row) in t.iter().enumerate() {
+                let pos = s + rows.partition_point(|&x| x < row as usize);
+                val[pos] += k[r][c];
+            }
+        }
+    }
+    let sym = faer::sparse::SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    SparseColMat::new(sym, val)
 }
 
 /// Lumped (diagonal) mass matrix A: one third of the incident face areas.
@@ -56,17 +116,15 @@ pub fn vertex_lumped_mass_matrix(mesh: &TriMesh) -> SparseMat {
 /// Galerkin (consistent) mass matrix of piecewise-linear hat functions: A_f / 6 on the
 /// diagonal and A_f / 12 off it, per face.
 pub fn vertex_galerkin_mass_matrix(mesh: &TriMesh) -> SparseMat {
-    let n = mesh.n_vertices();
-    let mut t = Vec::with_capacity(mesh.n_faces() * 9);
-    for (tri, &a) in mesh.faces().iter().zip(mesh.face_areas()) {
-        for r in 0..3 {
-            for c in 0..3 {
-                let v = if r == c { a / 6.0 } else { a / 12.0 };
-                t.push((tri[r] as usize, tri[c] as usize, v));
-            }
+    let areas = mesh.face_areas();
+    assemble_per_face(mesh, |f| {
+        let a = areas[f];
+        let mut k = [[a / 12.0; 3]; 3];
+        for (i, row) in k.iter_mut().enumerate() {
+            row[i] = a / 6.0;
         }
-    }
-    sparse_from_triplets(n, n, &t)
+        k
+    })
 }
 
 /// Face gradient operator G (3·#F × #V): rows 3f..3f+3 give the (constant) gradient of a

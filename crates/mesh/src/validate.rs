@@ -294,19 +294,34 @@ fn fmt_list<T: fmt::Debug>(f: &mut fmt::Formatter<'_>, what: &str, i: &Issue<T>)
     } else {
         String::new()
     };
-    write!(f, "; {} {} (e.g. {}{})", i.count, what, shown.join(", "), more)
+    write!(
+        f,
+        "; {} {} (e.g. {}{})",
+        i.count,
+        what,
+        shown.join(", "),
+        more
+    )
 }
 
 impl fmt::Display for ValidationReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{} vertices, {} faces", self.n_vertices, self.n_faces)?;
-        fmt_list(f, "vertices with NaN/inf coordinates", &self.non_finite_vertices)?;
+        fmt_list(
+            f,
+            "vertices with NaN/inf coordinates",
+            &self.non_finite_vertices,
+        )?;
         fmt_list(
             f,
             "out-of-range vertex indices as (face, index)",
             &self.out_of_range,
         )?;
-        fmt_list(f, "degenerate faces (repeated vertex)", &self.degenerate_faces)?;
+        fmt_list(
+            f,
+            "degenerate faces (repeated vertex)",
+            &self.degenerate_faces,
+        )?;
         fmt_list(f, "zero-area faces", &self.zero_area_faces)?;
         fmt_list(
             f,

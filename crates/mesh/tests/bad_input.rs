@@ -9,7 +9,10 @@ fn every_bad_file_gives_its_documented_error() {
     let manifest = std::fs::read_to_string(dir.join("EXPECTED.tsv")).expect("manifest");
     let mut checked = 0;
     let mut failures = Vec::new();
-    for line in manifest.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+    for line in manifest
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
         let (file, expected) = line.split_once('\t').expect("file<TAB>expected");
         let path = dir.join(file);
         let res = std::panic::catch_unwind(|| noniso_mesh::io::read_mesh(&path));
@@ -37,7 +40,8 @@ fn repair_mode_fixes_what_is_safely_repairable() {
     use noniso_mesh::MeshOptions;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad_input");
     let opts = MeshOptions::repairing();
-    let (m, log) = noniso_mesh::io::read_mesh_with(dir.join("unreferenced_vertex.off"), &opts).unwrap();
+    let (m, log) =
+        noniso_mesh::io::read_mesh_with(dir.join("unreferenced_vertex.off"), &opts).unwrap();
     assert_eq!(m.n_vertices(), 4);
     assert_eq!(log.removed_vertices, vec![4]);
     let (m, log) = noniso_mesh::io::read_mesh_with(dir.join("duplicate_face.off"), &opts).unwrap();

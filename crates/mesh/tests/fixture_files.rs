@@ -20,7 +20,10 @@ fn checked_in_fixtures_match_the_generators() {
             _ => stale.push(name.to_string_lossy().into_owned()),
         }
     }
-    assert!(stale.is_empty(), "fixtures out of date (run cargo xtask fixtures): {stale:?}");
+    assert!(
+        stale.is_empty(),
+        "fixtures out of date (run cargo xtask fixtures): {stale:?}"
+    );
     // Round trip through the files.
     let s = read_mesh(repo.join("sphere_bulge_source.off")).unwrap();
     let t = read_mesh(repo.join("sphere_bulge_target.off")).unwrap();
@@ -29,6 +32,11 @@ fn checked_in_fixtures_match_the_generators() {
     assert!(matches!(gt, maps::MapFile::Precise(_)));
     assert!(matches!(vm, maps::MapFile::Vertex(_)));
     // A map with the wrong number of rows is rejected with a message naming the file.
-    let e = maps::read_map(repo.join("disk_bend_gt.vmap"), &s, &t, false).unwrap_err().to_string();
-    assert!(e.contains("disk_bend_gt.vmap") && e.contains("target mesh has"), "{e}");
+    let e = maps::read_map(repo.join("disk_bend_gt.vmap"), &s, &t, false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("disk_bend_gt.vmap") && e.contains("target mesh has"),
+        "{e}"
+    );
 }

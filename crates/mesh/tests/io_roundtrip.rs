@@ -1,9 +1,9 @@
 //! Readers and writers: round trips through OBJ/OFF/PLY, PLY ascii and big-endian, tristrips,
 //! glTF with a data-URI buffer and GLB, `.npy`/`.npz`, and that writes are atomic.
 
+use noniso_mesh::TriMesh;
 use noniso_mesh::fixtures;
 use noniso_mesh::io::{self, npy};
-use noniso_mesh::TriMesh;
 
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("noniso-io-{}", std::process::id()));
@@ -40,9 +40,18 @@ fn ply_header(fmt: &str, nv: usize, faces_elem: &str) -> String {
 
 #[test]
 fn ply_ascii_big_endian_and_tristrips() {
-    let pts = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+    let pts = [
+        [0.0f32, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+    ];
     // ascii with a quad (fan-triangulated) and an extra vertex property.
-    let mut s = ply_header("ascii", 4, "element face 1\nproperty list uchar int vertex_indices\n");
+    let mut s = ply_header(
+        "ascii",
+        4,
+        "element face 1\nproperty list uchar int vertex_indices\n",
+    );
     for p in &pts {
         s += &format!("{} {} {} 255\n", p[0], p[1], p[2]);
     }
@@ -52,7 +61,12 @@ fn ply_ascii_big_endian_and_tristrips() {
     let a = io::read_mesh(&pa).unwrap();
     assert_eq!(a.faces(), &[[0, 1, 3], [0, 3, 2]]);
     // binary big endian, same quad as a tristrip 0 1 2 3 with a -1 restart then nothing.
-    let mut b = ply_header("binary_big_endian", 4, "element tristrips 1\nproperty list int int vertex_indices\n").into_bytes();
+    let mut b = ply_header(
+        "binary_big_endian",
+        4,
+        "element tristrips 1\nproperty list int int vertex_indices\n",
+    )
+    .into_bytes();
     for p in &pts {
         for x in p {
             b.extend_from_slice(&x.to_be_bytes());
@@ -146,7 +160,11 @@ fn npy_npz_round_trip_and_reject_bad() {
     let bytes = std::fs::read(&p).unwrap();
     assert_eq!(bytes.len() % 64, (12 * 8) % 64, "header padded to 64 bytes");
     let z = tmp("b.npz");
-    npy::write_npz(&z, &[("evals", &[3], &data[..3]), ("evecs", &[2, 6], &data)]).unwrap();
+    npy::write_npz(
+        &z,
+        &[("evals", &[3], &data[..3]), ("evecs", &[2, 6], &data)],
+    )
+    .unwrap();
     let r = npy::read_npz(&z).unwrap();
     assert_eq!(r[0].0, "evals");
     assert_eq!(r[1].1.shape, vec![2, 6]);

@@ -6,8 +6,12 @@ use std::f64::consts::PI;
 use std::path::PathBuf;
 
 use noniso_mesh::fixtures;
-use noniso_mesh::geometry::{vertex_angle_defects, vertex_gaussian_curvature, vertex_mean_curvature};
-use noniso_mesh::operators::{cotan_laplacian, face_gradient, spmv, vertex_galerkin_mass_matrix, weak_divergence};
+use noniso_mesh::geometry::{
+    vertex_angle_defects, vertex_gaussian_curvature, vertex_mean_curvature,
+};
+use noniso_mesh::operators::{
+    cotan_laplacian, face_gradient, spmv, vertex_galerkin_mass_matrix, weak_divergence,
+};
 use noniso_mesh::{MeshOptions, TriMesh};
 use rand::{Rng, SeedableRng, rngs::SmallRng};
 
@@ -24,7 +28,10 @@ fn check_operators(name: &str, m: &TriMesh) {
     let scale = m.vertex_dual_areas().iter().sum::<f64>().max(1e-300);
     // W 1 = 0.
     let w1 = spmv(&w, &vec![1.0; n]);
-    let max_diag = (0..n).map(|i| spmv(&w, &unit(n, i))[i].abs()).take(50).fold(0.0, f64::max);
+    let max_diag = (0..n)
+        .map(|i| spmv(&w, &unit(n, i))[i].abs())
+        .take(50)
+        .fold(0.0, f64::max);
     let err = w1.iter().map(|x| x.abs()).fold(0.0, f64::max);
     assert!(err <= 1e-10 * max_diag.max(1.0), "{name}: |W 1| = {err}");
     // Symmetry: compare W x·y with x·W y for random x, y, and entries directly.
@@ -33,8 +40,15 @@ fn check_operators(name: &str, m: &TriMesh) {
     let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
     let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
     let (wx, wtx) = (spmv(&w, &x), spmv(&wt, &x));
-    let asym = wx.iter().zip(&wtx).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(asym <= 1e-12 * max_diag.max(1.0), "{name}: W not symmetric ({asym})");
+    let asym = wx
+        .iter()
+        .zip(&wtx)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        asym <= 1e-12 * max_diag.max(1.0),
+        "{name}: W not symmetric ({asym})"
+    );
     // PSD: x^T W x >= 0 for random and smooth x.
     for _ in 0..5 {
         let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
@@ -46,18 +60,32 @@ fn check_operators(name: &str, m: &TriMesh) {
     let g = face_gradient(m);
     let d = weak_divergence(m, &g);
     let dgx = spmv(&d, &spmv(&g, &x));
-    let e = dgx.iter().zip(&wx).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let e = dgx
+        .iter()
+        .zip(&wx)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(e <= 1e-9 * max_diag.max(1.0), "{name}: W != D G ({e})");
     // Mass: lumped and Galerkin both sum to the total area.
     let area = m.total_area();
-    assert!((scale - area).abs() <= 1e-12 * area, "{name}: sum A = {scale}, area {area}");
+    assert!(
+        (scale - area).abs() <= 1e-12 * area,
+        "{name}: sum A = {scale}, area {area}"
+    );
     let gm = vertex_galerkin_mass_matrix(m);
     let s: f64 = spmv(&gm, &vec![1.0; n]).iter().sum();
-    assert!((s - area).abs() <= 1e-10 * area, "{name}: Galerkin mass sums to {s}");
+    assert!(
+        (s - area).abs() <= 1e-10 * area,
+        "{name}: Galerkin mass sums to {s}"
+    );
     // Gauss–Bonnet.
     let k: f64 = vertex_angle_defects(m).iter().sum();
     let chi = m.euler_characteristic() as f64;
-    assert!((k - 2.0 * PI * chi).abs() < 1e-8, "{name}: sum K = {k}, 2πχ = {}", 2.0 * PI * chi);
+    assert!(
+        (k - 2.0 * PI * chi).abs() < 1e-8,
+        "{name}: sum K = {k}, 2πχ = {}",
+        2.0 * PI * chi
+    );
 }
 
 fn unit(n: usize, i: usize) -> Vec<f64> {
@@ -69,7 +97,10 @@ fn unit(n: usize, i: usize) -> Vec<f64> {
 #[test]
 fn operators_on_every_fixture() {
     for (name, m) in fixtures::all_meshes() {
-        m.report().problems().iter().for_each(|p| panic!("{name}: fixture has {p:?}"));
+        m.report()
+            .problems()
+            .iter()
+            .for_each(|p| panic!("{name}: fixture has {p:?}"));
         check_operators(name, &m);
     }
     for p in fixtures::all_pairs() {
@@ -94,7 +125,11 @@ fn fixture_topology_is_as_constructed() {
     for &(name, genus, boundaries, comps) in cases {
         let m = &all.iter().find(|(n, _)| *n == name).unwrap().1;
         assert_eq!(m.genus(), genus, "{name} genus");
-        assert_eq!(m.boundary_loops().len(), boundaries, "{name} boundary loops");
+        assert_eq!(
+            m.boundary_loops().len(),
+            boundaries,
+            "{name} boundary loops"
+        );
         assert_eq!(m.n_components(), comps, "{name} components");
         assert!(m.is_manifold(), "{name} manifold");
     }
@@ -112,10 +147,30 @@ fn sphere_curvatures_are_analytic() {
     // With barycentric (not mixed Voronoi) areas the pointwise cotan formula deviates by up to
     // ~15% at the icosahedron's valence-5 vertices; the area-weighted RMS error is small.
     let a = m.vertex_dual_areas();
-    let rms = (h.iter().zip(a).map(|(x, w)| w * (x - 1.0).powi(2)).sum::<f64>() / m.total_area()).sqrt();
-    assert!((mean(&h) - 1.0).abs() < 0.01 && hmax < 0.2 && rms < 0.05, "H mean {} max dev {hmax} rms {rms}", mean(&h));
-    let krms = (k.iter().zip(a).map(|(x, w)| w * (x - 1.0).powi(2)).sum::<f64>() / m.total_area()).sqrt();
-    assert!((mean(&k) - 1.0).abs() < 0.01 && kmax < 0.2 && krms < 0.05, "K mean {} max dev {kmax} rms {krms}", mean(&k));
+    let rms = (h
+        .iter()
+        .zip(a)
+        .map(|(x, w)| w * (x - 1.0).powi(2))
+        .sum::<f64>()
+        / m.total_area())
+    .sqrt();
+    assert!(
+        (mean(&h) - 1.0).abs() < 0.01 && hmax < 0.2 && rms < 0.05,
+        "H mean {} max dev {hmax} rms {rms}",
+        mean(&h)
+    );
+    let krms = (k
+        .iter()
+        .zip(a)
+        .map(|(x, w)| w * (x - 1.0).powi(2))
+        .sum::<f64>()
+        / m.total_area())
+    .sqrt();
+    assert!(
+        (mean(&k) - 1.0).abs() < 0.01 && kmax < 0.2 && krms < 0.05,
+        "K mean {} max dev {kmax} rms {krms}",
+        mean(&k)
+    );
     // A flat disk has zero mean curvature in the interior and zero Gaussian curvature.
     let d = fixtures::flat_disk(6);
     let kd = vertex_angle_defects(&d);
@@ -127,7 +182,10 @@ fn sphere_curvatures_are_analytic() {
     }
     // Total area of the unit sphere converges to 4π.
     let a = fixtures::icosphere(5).total_area();
-    assert!((a - 4.0 * PI).abs() / (4.0 * PI) < 2e-3, "icosphere area {a}");
+    assert!(
+        (a - 4.0 * PI).abs() / (4.0 * PI) < 2e-3,
+        "icosphere area {a}"
+    );
 }
 
 #[test]
@@ -141,7 +199,10 @@ fn fixture_pairs_ground_truth_matches_analytic_maps() {
         worst = worst.max(d);
     }
     // Only the chordal (tessellation) error of the target remains.
-    assert!(worst < 0.05 * p.target.mean_edge_length().max(0.1) * 10.0, "worst {worst}");
+    assert!(
+        worst < 0.05 * p.target.mean_edge_length().max(0.1) * 10.0,
+        "worst {worst}"
+    );
     p.ground_truth.validate(&p.source, &p.target).unwrap();
     let q = fixtures::disk_pair(9, 12);
     q.ground_truth.validate(&q.source, &q.target).unwrap();
@@ -149,7 +210,10 @@ fn fixture_pairs_ground_truth_matches_analytic_maps() {
     for (x, y) in q.source.vertices().iter().zip(&img) {
         let e = fixtures::disk_bend_map(x[0], x[1]);
         // x, y exact in the plane (linear in the parameter) and z within the chordal error.
-        assert!((e[0] - y[0]).abs() < 1e-9 && (e[1] - y[1]).abs() < 1e-9, "{e:?} vs {y:?}");
+        assert!(
+            (e[0] - y[0]).abs() < 1e-9 && (e[1] - y[1]).abs() < 1e-9,
+            "{e:?} vs {y:?}"
+        );
         assert!((e[2] - y[2]).abs() < 0.02, "{e:?} vs {y:?}");
     }
     // Different tessellations.
@@ -160,7 +224,9 @@ fn fixture_pairs_ground_truth_matches_analytic_maps() {
 #[test]
 fn real_single_meshes_satisfy_the_properties() {
     let Some(dir) = data_dir() else {
-        eprintln!("shared data not found: skipping real-mesh properties (run cargo xtask data check)");
+        eprintln!(
+            "shared data not found: skipping real-mesh properties (run cargo xtask data check)"
+        );
         return;
     };
     let single = dir.join("single");
@@ -178,5 +244,9 @@ fn real_single_meshes_satisfy_the_properties() {
         }
         n += 1;
     }
-    assert!(n >= 10, "expected the classic meshes in {}", single.display());
+    assert!(
+        n >= 10,
+        "expected the classic meshes in {}",
+        single.display()
+    );
 }

@@ -2,16 +2,29 @@
 //! faces of an embedded mesh; used to find candidate faces and nearest vertices without
 //! scanning the whole mesh (§2.2.3, App. A.2).
 //!
-//! Spheres rather than boxes: a sphere costs k + 1 numbers and one distance per test whatever
-//! k is. Nodes are split top-down along the direction joining two far-apart primitive centres
+//! Each node is bounded by a sphere (centre c, radius R) *and* by a "slab": an orthonormal
+//! pair of axes e1, e2 through c with half-extents A1, A2 plus a radius ε for what lies off
+//! their plane (the set `{c + α1 e1 + α2 e2 + r : |αj| ≤ Aj, |r| ≤ ε, r ⊥ e1, e2}`, convex and
+//! containing all corners, hence all faces, of the node). The patches of an embedded surface
+//! are nearly planar, so ε is small; for a query b far from the surface (the usual case in
+//! DND, where b = (Ψ1 C12)_i is blurred) the slab bound `√(Σj gap_j² + (|b⊥| − ε)²)` is close
+//! to the true distance while the sphere bound `|b − c| − R` loses a whole radius. Axis-aligned
+//! boxes would cost 2k numbers and do not adapt to the orientation of a patch in R^k.
+//!
+//! Nodes are split top-down along the direction joining two far-apart primitive centres
 //! (a dimension-free "ball tree" split), at the median, so the tree adapts to the intrinsic
-//! dimension of the embedded surface (two) rather than to k.
+//! dimension of the embedded surface (two) rather than to k. That direction is also e1; e2 is
+//! the direction of the corner farthest from the e1 line.
 
 /// One node. Internal nodes have `count == 0`; their left child is the next node in the array
 /// and their right child is `right`. Leaves hold `order[start .. start + count]`.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Node {
     pub radius: f64,
+    /// Half-extents along the two axes.
+    pub extent: [f64; 2],
+    /// Bound on the distance of the node's corners from the plane of its axes.
+    pub eps: f64,
     pub start: u32,
     pub count: u32,
     pub right: u32,
@@ -25,6 +38,8 @@ pub(crate) struct BallTree {
     pub nodes: Vec<Node>,
     /// Node centres, `nodes.len() × k`.
     pub centers: Vec<f64>,
+    /// Node axes, `nodes.len() × 2 × k` (zero rows when a node is a single point).
+    pub axes: Vec<f64>,
     /// Primitive ids in leaf order.
     pub order: Vec<u32>,
 }
@@ -39,6 +54,7 @@ struct Builder<'a> {
     order: Vec<u32>,
     nodes: Vec<Node>,
     centers: Vec<f64>,
+    axes: Vec<f64>,
     keys: Vec<(f64, u32)>,
 }
 
@@ -79,6 +95,7 @@ impl BallTree {
             order: ids,
             nodes: Vec::with_capacity(2 * n / leaf_size.max(1) + 1),
             centers: Vec::new(),
+            axes: Vec::new(),
             keys: Vec::new(),
         };
         if n > 0 {
@@ -88,16 +105,34 @@ impl BallTree {
             k,
             nodes: b.nodes,
             centers: b.centers,
+            axes: b.axes,
             order: b.order,
         }
     }
 
-    /// Lower bound on the distance from `p` to anything inside node `i`, squared.
+    /// Lower bound on the squared distance from `p` to anything inside node `i`: the larger
+    /// of the sphere and the slab bounds, lowered by a rounding margin.
     #[inline]
     pub fn lower_bound_sq(&self, i: usize, p: &[f64]) -> f64 {
-        let c = &self.centers[i * self.k..(i + 1) * self.k];
-        let d = crate::point_triangle::sq_dist(p, c).sqrt() - self.nodes[i].radius;
-        if d > 0.0 { d * d } else { 0.0 }
+        let k = self.k;
+        let c = &self.centers[i * k..(i + 1) * k];
+        let ax = &self.axes[2 * i * k..(2 * i + 2) * k];
+        let (e1, e2) = ax.split_at(k);
+        let (mut n2, mut b1, mut b2) = (0.0, 0.0, 0.0);
+        for j in 0..k {
+            let d = p[j] - c[j];
+            n2 += d * d;
+            b1 += d * e1[j];
+            b2 += d * e2[j];
+        }
+        let nd = &self.nodes[i];
+        let sphere = (n2.sqrt() - nd.radius).max(0.0);
+        let g1 = (b1.abs() - nd.extent[0]).max(0.0);
+        let g2 = (b2.abs() - nd.extent[1]).max(0.0);
+        let perp2 = (n2 - b1 * b1 - b2 * b2 - 1e-14 * n2).max(0.0);
+        let perp = (perp2.sqrt() - nd.eps).max(0.0);
+        let slab = g1 * g1 + g2 * g2 + perp * perp;
+        ((sphere * sphere).max(slab) * (1.0 - 1e-13) - 1e-14 * n2).max(0.0)
     }
 }
 
@@ -107,9 +142,18 @@ impl Builder<'_> {
         &self.prim_centers[p * self.k..(p + 1) * self.k]
     }
 
+    fn corners(&self, lo: usize, hi: usize) -> impl Iterator<Item = &[f64]> + '_ {
+        let (k, m) = (self.k, self.m);
+        self.order[lo..hi].iter().flat_map(move |&p| {
+            self.prim_vertices[p as usize * m..(p as usize + 1) * m]
+                .iter()
+                .map(move |&v| &self.coords[v as usize * k..(v as usize + 1) * k])
+        })
+    }
+
     fn build_range(&mut self, lo: usize, hi: usize) -> u32 {
         let k = self.k;
-        // Centre = mean of the primitive centres; radius = farthest primitive corner.
+        // Centre = mean of the primitive centres.
         let mut c = vec![0.0; k];
         for i in lo..hi {
             let pc = self.center_of(self.order[i]);
@@ -120,27 +164,6 @@ impl Builder<'_> {
         let inv = 1.0 / (hi - lo) as f64;
         for cj in c.iter_mut() {
             *cj *= inv;
-        }
-        let mut r2: f64 = 0.0;
-        for i in lo..hi {
-            let p = self.order[i] as usize;
-            for &v in &self.prim_vertices[p * self.m..(p + 1) * self.m] {
-                let row = &self.coords[v as usize * k..(v as usize + 1) * k];
-                r2 = r2.max(crate::point_triangle::sq_dist(row, &c));
-            }
-        }
-        // Inflate by a few ulps so rounding never puts a corner outside its sphere.
-        let radius = r2.sqrt() * (1.0 + 4.0 * f64::EPSILON);
-        let idx = self.nodes.len();
-        self.nodes.push(Node {
-            radius,
-            start: lo as u32,
-            count: (hi - lo) as u32,
-            right: 0,
-        });
-        self.centers.extend_from_slice(&c);
-        if hi - lo <= self.leaf_size {
-            return idx as u32;
         }
         // Split direction: from the centre, the farthest primitive p1; from p1, the farthest p2.
         let far = |b: &Self, from: &[f64]| -> usize {
@@ -162,8 +185,62 @@ impl Builder<'_> {
             .zip(&c1)
             .map(|(a, b)| a - b)
             .collect();
-        if dir.iter().all(|&x| x == 0.0) {
-            // All centres coincide: keep them in one (oversized) leaf.
+        // Axes: e1 along the split direction (or the farthest corner if the centres coincide),
+        // e2 towards the corner farthest from the e1 line.
+        let mut e1 = dir.clone();
+        if !normalize(&mut e1) {
+            e1 = self.farthest_residual(lo, hi, &c, &[]);
+            normalize(&mut e1);
+        }
+        let mut e2 = self.farthest_residual(lo, hi, &c, &e1);
+        // Re-orthogonalize against e1 (Gram–Schmidt) after normalizing.
+        let ok = normalize(&mut e2) && {
+            let d: f64 = e1.iter().zip(&e2).map(|(a, b)| a * b).sum();
+            e2.iter_mut().zip(&e1).for_each(|(x, a)| *x -= d * a);
+            normalize(&mut e2)
+        };
+        if !ok {
+            e2.iter_mut().for_each(|x| *x = 0.0);
+        }
+        // Exact bounds of the corners in that frame.
+        let (mut r2, mut a1, mut a2, mut eps2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let mut res = vec![0.0; k];
+        for x in self.corners(lo, hi) {
+            let (mut n2, mut t1, mut t2) = (0.0, 0.0, 0.0);
+            for j in 0..k {
+                let d = x[j] - c[j];
+                n2 += d * d;
+                t1 += d * e1[j];
+                t2 += d * e2[j];
+            }
+            let mut q = 0.0;
+            for j in 0..k {
+                res[j] = x[j] - c[j] - t1 * e1[j] - t2 * e2[j];
+                q += res[j] * res[j];
+            }
+            r2 = r2.max(n2);
+            a1 = a1.max(t1.abs());
+            a2 = a2.max(t2.abs());
+            eps2 = eps2.max(q);
+        }
+        // Inflate by a few ulps (plus a k-dependent term for the frame's rounding) so that
+        // rounding never puts a corner outside its bounding set.
+        let infl = 1.0 + 8.0 * f64::EPSILON * (k as f64).sqrt();
+        let scale = r2.sqrt();
+        let idx = self.nodes.len();
+        self.nodes.push(Node {
+            radius: scale * infl,
+            extent: [a1 * infl + 1e-15 * scale, a2 * infl + 1e-15 * scale],
+            eps: eps2.sqrt() * infl + 1e-15 * scale,
+            start: lo as u32,
+            count: (hi - lo) as u32,
+            right: 0,
+        });
+        self.centers.extend_from_slice(&c);
+        self.axes.extend_from_slice(&e1);
+        self.axes.extend_from_slice(&e2);
+        if hi - lo <= self.leaf_size || dir.iter().all(|&x| x == 0.0) {
+            // A leaf (or all centres coincide: keep them in one oversized leaf).
             return idx as u32;
         }
         let mut keys = std::mem::take(&mut self.keys);
@@ -185,6 +262,41 @@ impl Builder<'_> {
         let right = self.build_range(lo + mid, hi);
         self.nodes[idx].right = right;
         idx as u32
+    }
+
+    /// The residual `x − c − ((x − c)·e) e` of largest norm over the node's corners (`e` unit
+    /// or empty).
+    fn farthest_residual(&self, lo: usize, hi: usize, c: &[f64], e: &[f64]) -> Vec<f64> {
+        let k = self.k;
+        let mut best = (vec![0.0; k], -1.0);
+        let mut r = vec![0.0; k];
+        for x in self.corners(lo, hi) {
+            let t: f64 = if e.is_empty() {
+                0.0
+            } else {
+                (0..k).map(|j| (x[j] - c[j]) * e[j]).sum()
+            };
+            let mut q = 0.0;
+            for j in 0..k {
+                r[j] = x[j] - c[j] - if e.is_empty() { 0.0 } else { t * e[j] };
+                q += r[j] * r[j];
+            }
+            if q > best.1 {
+                best = (r.clone(), q);
+            }
+        }
+        best.0
+    }
+}
+
+/// Normalizes `v` in place; false if it is zero.
+fn normalize(v: &mut [f64]) -> bool {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if n > 0.0 && n.is_finite() {
+        v.iter_mut().for_each(|x| *x /= n);
+        true
+    } else {
+        false
     }
 }
 

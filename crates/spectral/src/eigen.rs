@@ -22,7 +22,7 @@ use faer::{Accum, Mat, MatRef, Par, Side};
 use crate::error::{Result, SpectralError};
 use crate::factor::{Inertia, SparseCholesky, SymbolicPattern, inertia, shifted_matrix};
 use crate::lanczos::{Control, LanczosOptions, RitzSnapshot, block_krylov_schur};
-use crate::op::ShiftInvertOp;
+use crate::op::{ShiftInvertOp, SymmetricOp};
 use noniso_mesh::SparseMat;
 
 /// Options of [`generalized_eigen`].
@@ -230,8 +230,7 @@ fn relative_residuals(
     phi: MatRef<'_, f64>,
     par: Par,
 ) -> Vec<f64> {
-    let n = phi.nrows();
-    let mut wphi = Mat::<f64>::zeros(n, phi.ncols());
+    let mut wphi = Mat::<f64>::zeros(phi.nrows(), phi.ncols());
     faer::sparse::linalg::matmul::sparse_dense_matmul(
         wphi.as_mut(),
         Accum::Replace,
@@ -240,20 +239,7 @@ fn relative_residuals(
         1.0,
         par,
     );
-    (0..phi.ncols())
-        .map(|j| {
-            let l = lam[j];
-            if !l.is_finite() {
-                return f64::INFINITY;
-            }
-            let mut s = 0.0;
-            for i in 0..n {
-                let r = wphi[(i, j)] - l * mass[i] * phi[(i, j)];
-                s += r * r / mass[i];
-            }
-            s.sqrt() / (l.abs() + 1.0)
-        })
-        .collect()
+    residuals_from(wphi.as_ref(), phi, mass, lam)
 }
 
 /// Computes the first `k` eigenpairs (smallest eigenvalues) of W φ = λ A φ for a symmetric
@@ -342,6 +328,80 @@ fn dense_eigen(w: &SparseMat, mhat: &[f64], k: usize, opts: &EigenOptions) -> Re
     })
 }
 
+/// One step of subspace iteration followed by Rayleigh–Ritz in the pencil (W, Â):
+/// Φ' = (W − σÂ)⁻¹ Â Φ (computed as Â^{-1/2} T X), columns rescaled by λ_i − σ, then the
+/// p × p problem Φ'ᵀWΦ' z = μ Φ'ᵀÂΦ' z. Removes the rounding-level high-frequency error that
+/// limits the residual of shift-invert Ritz vectors (≈ ε‖S‖/|σ|). Returns (λ, Φ, WΦ).
+fn refine(
+    op: &ShiftInvertOp,
+    w: &SparseMat,
+    mhat: &[f64],
+    inv_sqrt: &[f64],
+    x: MatRef<'_, f64>,
+    lam: &[f64],
+    sigma: f64,
+    par: Par,
+) -> Option<(Vec<f64>, Mat<f64>, Mat<f64>)> {
+    let (n, p) = (x.nrows(), x.ncols());
+    let mut tx = Mat::<f64>::zeros(n, p);
+    op.apply(x, tx.as_mut(), par);
+    let phi = Mat::<f64>::from_fn(n, p, |i, j| tx[(i, j)] * inv_sqrt[i] * (lam[j] - sigma));
+    let mut wphi = Mat::<f64>::zeros(n, p);
+    faer::sparse::linalg::matmul::sparse_dense_matmul(
+        wphi.as_mut(),
+        Accum::Replace,
+        w.as_ref(),
+        phi.as_ref(),
+        1.0,
+        par,
+    );
+    let aphi = Mat::<f64>::from_fn(n, p, |i, j| phi[(i, j)] * mhat[i]);
+    let mut ga = Mat::<f64>::zeros(p, p);
+    let mut gw = Mat::<f64>::zeros(p, p);
+    faer::linalg::matmul::matmul(ga.as_mut(), Accum::Replace, phi.transpose(), aphi.as_ref(), 1.0, par);
+    faer::linalg::matmul::matmul(gw.as_mut(), Accum::Replace, phi.transpose(), wphi.as_ref(), 1.0, par);
+    let ga = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (ga[(i, j)] + ga[(j, i)]));
+    let llt = ga.llt(Side::Lower).ok()?;
+    let l = llt.L();
+    // C = L⁻¹ G_W L⁻ᵀ.
+    let mut c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (gw[(i, j)] + gw[(j, i)]));
+    faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, c.as_mut(), par);
+    let mut ct = c.transpose().to_owned();
+    faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, ct.as_mut(), par);
+    let c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (ct[(i, j)] + ct[(j, i)]));
+    let evd = c.self_adjoint_eigen(Side::Lower).ok()?;
+    let mut z = evd.U().to_owned();
+    faer::linalg::triangular_solve::solve_upper_triangular_in_place(l.transpose(), z.as_mut(), par);
+    let mu: Vec<f64> = (0..p).map(|i| evd.S()[i]).collect();
+    let mut phi2 = Mat::<f64>::zeros(n, p);
+    let mut wphi2 = Mat::<f64>::zeros(n, p);
+    faer::linalg::matmul::matmul(phi2.as_mut(), Accum::Replace, phi.as_ref(), z.as_ref(), 1.0, par);
+    faer::linalg::matmul::matmul(wphi2.as_mut(), Accum::Replace, wphi.as_ref(), z.as_ref(), 1.0, par);
+    Some((mu, phi2, wphi2))
+}
+
+/// Residuals ρ_j from precomputed WΦ (columns in parallel).
+fn residuals_from(wphi: MatRef<'_, f64>, phi: MatRef<'_, f64>, mass: &[f64], lam: &[f64]) -> Vec<f64> {
+    use rayon::prelude::*;
+    (0..phi.ncols())
+        .into_par_iter()
+        .map(|j| {
+            let l = lam[j];
+            if !l.is_finite() {
+                return f64::INFINITY;
+            }
+            let wc = wphi.col(j).try_as_col_major().expect("contiguous").as_slice();
+            let pc = phi.col(j).try_as_col_major().expect("contiguous").as_slice();
+            let mut s = 0.0;
+            for ((&a, &b), &m) in wc.iter().zip(pc).zip(mass) {
+                let r = a - l * m * b;
+                s += r * r / m;
+            }
+            s.sqrt() / (l.abs() + 1.0)
+        })
+        .collect()
+}
+
 fn lanczos_eigen(
     w: &SparseMat,
     mhat: &[f64],
@@ -361,13 +421,18 @@ fn lanczos_eigen(
     timings.factorization = t0.elapsed().as_secs_f64();
     let op = ShiftInvertOp::new(chol, mhat);
     let inv_sqrt: Vec<f64> = mhat.iter().map(|m| 1.0 / m.sqrt()).collect();
-    let to_phi = |x: MatRef<'_, f64>| Mat::<f64>::from_fn(n, x.ncols(), |i, j| x[(i, j)] * inv_sqrt[i]);
+    let to_phi =
+        |x: MatRef<'_, f64>| Mat::<f64>::from_fn(n, x.ncols(), |i, j| x[(i, j)] * inv_sqrt[i]);
     let lam_of = |theta: f64| if theta > 0.0 { sigma + 1.0 / theta } else { f64::INFINITY };
-
     let norm_s = gershgorin(w, mhat);
+    // Raw Ritz vectors are refined once their residual is within this of the rounding level.
+    let trigger = (1e4 * opts.tol).max(1e3 * f64::EPSILON * norm_s * (1.0f64).max(1.0 / sigma.abs()));
+
     let mut rescues = 0usize;
+    let mut refinements = 0usize;
     let mut check: Option<InertiaCheck> = None;
-    let mut last_residuals: Vec<f64> = Vec::new();
+    // Best candidate so far: (λ̂, Φ̂, ρ).
+    let mut cand: Option<(Vec<f64>, Mat<f64>, Vec<f64>)> = None;
     let mut t_res = 0.0;
     let mut t_inertia = 0.0;
     let lopts = LanczosOptions {
@@ -376,22 +441,45 @@ fn lanczos_eigen(
         max_restarts: opts.max_restarts,
         seed: opts.seed,
     };
+    let conv_count = |res: &[f64], lam: &[f64]| {
+        res.iter()
+            .zip(lam)
+            .take_while(|&(&r, &l)| r <= accept(opts.tol, norm_s, l))
+            .count()
+    };
     let mut monitor = |snap: &RitzSnapshot<'_>| -> Control {
-        let tr = Instant::now();
         let pk = snap.vectors.ncols();
+        // Skip the true residuals while the Krylov estimates show the wanted pairs are far from
+        // converged (relative T-residual above 1e-3).
+        if snap.estimates[..k]
+            .iter()
+            .zip(snap.theta)
+            .any(|(&e, &t)| e.is_finite() && e > 1e-3 * t.abs())
+        {
+            return Control::Continue;
+        }
+        let tr = Instant::now();
         let lam: Vec<f64> = snap.theta[..pk].iter().map(|&t| lam_of(t)).collect();
         let phi = to_phi(snap.vectors);
         let res = relative_residuals(w, mhat, &lam, phi.as_ref(), par);
+        let mut c = (lam, phi, res);
+        if conv_count(&c.2, &c.0) < k && c.2[..k].iter().all(|&r| r <= trigger) {
+            if let Some((l2, p2, wp2)) =
+                refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma, par)
+            {
+                refinements += 1;
+                let r2 = residuals_from(wp2.as_ref(), p2.as_ref(), mhat, &l2);
+                c = (l2, p2, r2);
+            }
+        }
         t_res += tr.elapsed().as_secs_f64();
-        let conv = res
-            .iter()
-            .zip(&lam)
-            .take_while(|&(&r, &l)| r <= accept(opts.tol, norm_s, l))
-            .count();
-        last_residuals = res;
+        let conv = conv_count(&c.2, &c.0);
+        let (lam, res) = (c.0.clone(), c.2.clone());
+        cand = Some(c);
         if conv < k {
             return Control::Continue;
         }
+        let _ = res;
         if !opts.check_inertia {
             return Control::Stop;
         }
@@ -442,9 +530,10 @@ fn lanczos_eigen(
     timings.restart = st.time_restart;
     timings.residuals = t_res;
     timings.inertia = t_inertia;
-    let evals: Vec<f64> = outcome.theta[..k].iter().map(|&t| lam_of(t)).collect();
-    let evecs = to_phi(outcome.vectors.as_ref().subcols(0, k));
-    let residuals: Vec<f64> = last_residuals[..k].to_vec();
+    let (lam, phi, res) = cand.expect("the monitor runs at least once");
+    let evals: Vec<f64> = lam[..k].to_vec();
+    let evecs = phi.as_ref().subcols(0, k).to_owned();
+    let residuals: Vec<f64> = res[..k].to_vec();
     let converged = residuals
         .iter()
         .zip(&evals)
@@ -459,7 +548,7 @@ fn lanczos_eigen(
         info: EigenInfo {
             method: EigenMethod::ShiftInvertLanczos,
             restarts: st.restarts,
-            applications: st.applications,
+            applications: st.applications + refinements * p,
             basis_size: st.basis_size,
             kept: st.kept,
             residuals,

@@ -169,15 +169,11 @@ fn block_qr(
     for j in 0..b {
         for _pass in 0..2 {
             for i in 0..j {
-                let (qi, wj) = {
-                    let (left, right) = w.rb_mut().split_at_col_mut(j);
-                    (
-                        col_slice(left.rb(), i).to_vec(),
-                        col_slice_mut(right, 0),
-                    )
-                };
-                let s = dot(&qi, wj);
-                for (x, q) in wj.iter_mut().zip(&qi) {
+                let (left, right) = w.rb_mut().split_at_col_mut(j);
+                let qi = col_slice(left.rb(), i);
+                let wj = col_slice_mut(right, 0);
+                let s = dot(qi, wj);
+                for (x, q) in wj.iter_mut().zip(qi) {
                     *x -= s * q;
                 }
                 r[(i, j)] += s;

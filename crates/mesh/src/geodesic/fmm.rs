@@ -172,7 +172,8 @@ impl<'a> FastMarching<'a> {
 
     /// Geodesic distances from the nearest of the surface points `sources`. The three corners of
     /// each source's face start at their exact Euclidean distance to the point (in the face
-    /// plane); the march proceeds from there.
+    /// plane), as do the far vertices of the edge-adjacent faces whose unfolded straight segment
+    /// to the point crosses the shared edge; the march proceeds from there.
     ///
     /// # Panics
     /// When a point's face is not a face of the mesh.
@@ -187,13 +188,69 @@ impl<'a> FastMarching<'a> {
                 p.face,
                 self.mesh.n_faces()
             );
-            let x = p.position(self.mesh);
-            for &c in &self.mesh.faces()[p.face as usize] {
-                seeds.push((c, dist(x, self.mesh.vertices()[c as usize]), i as u32));
-            }
+            self.point_seeds(p, i as u32, &mut seeds);
         }
         self.march_labeled(&mut d, &seeds);
         d
+    }
+
+    /// Seeds of a source point: the corners of its face at their Euclidean distance, and the
+    /// third vertex of each edge-adjacent face at its distance in the unfolding of that face
+    /// into the plane of the source face, when the straight segment crosses the shared edge
+    /// (there the unfolded distance is the exact polyhedral geodesic distance; without this,
+    /// an obtuse neighbour whose virtual triangle contains the point would be misjudged).
+    fn point_seeds(&self, p: &SurfacePoint, label: u32, seeds: &mut Vec<(u32, f64, u32)>) {
+        let f = p.face as usize;
+        let t = self.mesh.faces()[f];
+        let l = self.len[f];
+        // Planar frame of the face: corner 0 at the origin, corner 1 on the x axis.
+        let c1 = [l[2], 0.0];
+        let c2 = [
+            l[1] * self.cos[f][0],
+            l[1] * (1.0 - self.cos[f][0].powi(2)).max(0.0).sqrt(),
+        ];
+        let q = [[0.0, 0.0], c1, c2];
+        let w = p.bary;
+        let s = [w[1] * c1[0] + w[2] * c2[0], w[1] * c1[1] + w[2] * c2[1]];
+        for k in 0..3 {
+            seeds.push((
+                t[k],
+                ((s[0] - q[k][0]).powi(2) + (s[1] - q[k][1]).powi(2)).sqrt(),
+                label,
+            ));
+        }
+        let topo = self.mesh.topology();
+        let v = self.mesh.vertices();
+        for k in 0..3 {
+            // Edge opposite corner k, from corner k+1 to corner k+2.
+            let (i1, i2) = ((k + 1) % 3, (k + 2) % 3);
+            let e = topo.face_edges[f][k] as usize;
+            let ef = topo.edge_faces[e];
+            let nf = if ef[0] as usize == f { ef[1] } else { ef[0] };
+            if nf == NO_FACE || nf as usize == f {
+                continue;
+            }
+            let Some(&d) = self.mesh.faces()[nf as usize]
+                .iter()
+                .find(|&&x| x != t[i1] && x != t[i2])
+            else {
+                continue;
+            };
+            let r1 = dist(v[t[i1] as usize], v[d as usize]);
+            let r2 = dist(v[t[i2] as usize], v[d as usize]);
+            let Some(pd) = unfold(q[i1], q[i2], r1, r2, q[k]) else {
+                continue;
+            };
+            // Does the segment s -> pd cross the segment q[i1] -> q[i2]?
+            let cr = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+                (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+            };
+            let (s1, s2) = (cr(s, pd, q[i1]), cr(s, pd, q[i2]));
+            if s1 * s2 <= 0.0 {
+                let dd = ((s[0] - pd[0]).powi(2) + (s[1] - pd[1]).powi(2)).sqrt();
+                seeds.push((d, dd, label));
+            }
+        }
     }
 
     /// Lowers `dist` to `min(dist, distance from source)`, marching only through the region
@@ -273,7 +330,11 @@ impl<'a> FastMarching<'a> {
     /// Updates corner c of face f from its accepted neighbours in that face.
     fn update_corner(&self, f: usize, c: usize, st: &mut State<'_>) {
         let t = self.mesh.faces()[f];
-        let (vc, va, vb) = (t[c] as usize, t[(c + 1) % 3] as usize, t[(c + 2) % 3] as usize);
+        let (vc, va, vb) = (
+            t[c] as usize,
+            t[(c + 1) % 3] as usize,
+            t[(c + 2) % 3] as usize,
+        );
         let b = self.len[f][(c + 2) % 3]; // |CA|
         let a = self.len[f][(c + 1) % 3]; // |CB|
         let (ka, kb) = (st.accepted[va], st.accepted[vb]);

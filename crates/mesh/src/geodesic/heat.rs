@@ -24,7 +24,7 @@ use crate::operators::{
     SparseMat, cotan_laplacian, face_gradient, sparse_from_triplets, spmv,
     vertex_lumped_mass_matrix, weak_divergence,
 };
-use crate::trimesh::TriMesh;
+use crate::trimesh::{TriMesh, dist};
 
 /// Options of the heat method.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +64,7 @@ pub struct HeatInfo {
 #[derive(Debug)]
 pub struct HeatSolver {
     faces: Vec<[u32; 3]>,
+    vertices: Vec<[f64; 3]>,
     n_vertices: usize,
     gradient: SparseMat,
     divergence: SparseMat,
@@ -141,6 +142,7 @@ impl HeatSolver {
             .collect();
         Ok(Self {
             faces: mesh.faces().to_vec(),
+            vertices: mesh.vertices().to_vec(),
             n_vertices: mesh.n_vertices(),
             gradient,
             divergence,
@@ -180,9 +182,12 @@ impl HeatSolver {
         self.shift(phi, &at_sources)
     }
 
-    /// Distances from the nearest of the surface points: the initial heat is the barycentric
-    /// spread of a unit impulse at each point, and the result is shifted so that its
-    /// interpolated value at the closest source point is 0.
+    /// Distances from the nearest of the surface points. The initial heat is a unit Dirac at
+    /// each point (its barycentric weights on the face corners). The heat method's φ is not
+    /// radially symmetric inside the source face (∇u is constant there), so instead of pinning
+    /// φ(p) the offset of each source is fitted to the exactly known distances of its face
+    /// corners: o = mean_c (φ_c − |p − x_c|); the minimum offset over the sources (per
+    /// component) is subtracted.
     ///
     /// # Panics
     /// When a point's face is not a face of the mesh.
@@ -206,8 +211,17 @@ impl HeatSolver {
             .iter()
             .map(|p| {
                 let t = self.faces[p.face as usize];
-                let val: f64 = (0..3).map(|c| p.bary[c] * phi[t[c] as usize]).sum();
-                (self.component[t[0] as usize], val)
+                let mut x = [0.0; 3];
+                for c in 0..3 {
+                    for k in 0..3 {
+                        x[k] += p.bary[c] * self.vertices[t[c] as usize][k];
+                    }
+                }
+                let off: f64 = (0..3)
+                    .map(|c| phi[t[c] as usize] - dist(x, self.vertices[t[c] as usize]))
+                    .sum::<f64>()
+                    / 3.0;
+                (self.component[t[0] as usize], off)
             })
             .collect();
         self.shift(phi, &at_sources)

@@ -14,16 +14,20 @@ pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for b in g.document.buffers() {
         let data = match b.source() {
-            gltf::buffer::Source::Bin => g
-                .blob
-                .clone()
-                .ok_or_else(|| err(format!("buffer {} refers to a missing GLB BIN chunk", b.index())))?,
+            gltf::buffer::Source::Bin => g.blob.clone().ok_or_else(|| {
+                err(format!(
+                    "buffer {} refers to a missing GLB BIN chunk",
+                    b.index()
+                ))
+            })?,
             gltf::buffer::Source::Uri(uri) => {
                 if let Some(rest) = uri.strip_prefix("data:") {
-                    let b64 = rest
-                        .split_once(";base64,")
-                        .map(|(_, d)| d)
-                        .ok_or_else(|| err(format!("buffer {}: only base64 data URIs are supported", b.index())))?;
+                    let b64 = rest.split_once(";base64,").map(|(_, d)| d).ok_or_else(|| {
+                        err(format!(
+                            "buffer {}: only base64 data URIs are supported",
+                            b.index()
+                        ))
+                    })?;
                     base64_decode(b64)
                         .ok_or_else(|| err(format!("buffer {}: invalid base64 data", b.index())))?
                 } else {
@@ -52,11 +56,16 @@ pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
         [0.0, 0.0, 1.0, 0.0],
         [0.0, 0.0, 0.0, 1.0],
     ];
-    let roots: Vec<gltf::Node> = match g.document.default_scene().or_else(|| g.document.scenes().next()) {
+    let roots: Vec<gltf::Node> = match g
+        .document
+        .default_scene()
+        .or_else(|| g.document.scenes().next())
+    {
         Some(s) => s.nodes().collect(),
         None => g.document.nodes().collect(),
     };
-    let mut stack: Vec<(gltf::Node, [[f64; 4]; 4])> = roots.into_iter().map(|n| (n, identity)).collect();
+    let mut stack: Vec<(gltf::Node, [[f64; 4]; 4])> =
+        roots.into_iter().map(|n| (n, identity)).collect();
     let mut guard = 0usize;
     while let Some((node, parent)) = stack.pop() {
         guard += 1;
@@ -78,14 +87,23 @@ pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                 let reader = prim.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
                 let pos: Vec<[f32; 3]> = reader
                     .read_positions()
-                    .ok_or_else(|| err(format!("mesh {} primitive {} has no POSITION", mesh.index(), prim.index())))?
+                    .ok_or_else(|| {
+                        err(format!(
+                            "mesh {} primitive {} has no POSITION",
+                            mesh.index(),
+                            prim.index()
+                        ))
+                    })?
                     .collect();
                 let base = out.vertices.len() as i64;
                 for p in &pos {
                     let p = [p[0] as f64, p[1] as f64, p[2] as f64];
                     let mut q = [0.0; 3];
                     for (r, qr) in q.iter_mut().enumerate() {
-                        *qr = world[0][r] * p[0] + world[1][r] * p[1] + world[2][r] * p[2] + world[3][r];
+                        *qr = world[0][r] * p[0]
+                            + world[1][r] * p[1]
+                            + world[2][r] * p[2]
+                            + world[3][r];
                     }
                     out.vertices.push(q);
                 }
@@ -102,7 +120,8 @@ pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                     )));
                 }
                 for t in idx.chunks_exact(3) {
-                    out.faces.push([base + t[0] as i64, base + t[1] as i64, base + t[2] as i64]);
+                    out.faces
+                        .push([base + t[0] as i64, base + t[1] as i64, base + t[2] as i64]);
                 }
             }
         }

@@ -58,7 +58,11 @@ pub fn write_vertex_map(path: impl AsRef<Path>, map: &VertexMap, one_based: bool
 /// Reads a vertex map; `one_based` says how the file counts. Values must be whole numbers.
 /// Length and range are checked by [`VertexMap::validate`] against meshes, or here when
 /// `expect` gives (source vertices, target vertices).
-pub fn read_vertex_map(path: impl AsRef<Path>, one_based: bool, expect: Option<(usize, usize)>) -> Result<VertexMap> {
+pub fn read_vertex_map(
+    path: impl AsRef<Path>,
+    one_based: bool,
+    expect: Option<(usize, usize)>,
+) -> Result<VertexMap> {
     let p = path.as_ref();
     let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
     let mut targets = Vec::new();
@@ -74,7 +78,10 @@ pub fn read_vertex_map(path: impl AsRef<Path>, one_based: bool, expect: Option<(
             .parse()
             .map_err(|_| MeshError::parse(p, format!("line {}: bad vertex index {t:?}", ln + 1)))?;
         if !v.is_finite() || v.fract() != 0.0 {
-            return Err(MeshError::parse(p, format!("line {}: {t:?} is not a vertex index", ln + 1)));
+            return Err(MeshError::parse(
+                p,
+                format!("line {}: {t:?} is not a vertex index", ln + 1),
+            ));
         }
         let v = v as i64 - one_based as i64;
         if v < 0 {
@@ -91,7 +98,10 @@ pub fn read_vertex_map(path: impl AsRef<Path>, one_based: bool, expect: Option<(
             if v as usize >= nt {
                 return Err(MeshError::parse(
                     p,
-                    format!("line {}: vertex {v} (0-based) but the target mesh has {nt} vertices", ln + 1),
+                    format!(
+                        "line {}: vertex {v} (0-based) but the target mesh has {nt} vertices",
+                        ln + 1
+                    ),
                 ));
             }
         }
@@ -101,7 +111,10 @@ pub fn read_vertex_map(path: impl AsRef<Path>, one_based: bool, expect: Option<(
         if targets.len() != ns {
             return Err(MeshError::parse(
                 p,
-                format!("map has {} rows but the source mesh has {ns} vertices", targets.len()),
+                format!(
+                    "map has {} rows but the source mesh has {ns} vertices",
+                    targets.len()
+                ),
             ));
         }
     }
@@ -119,7 +132,11 @@ pub fn write_precise_map(path: impl AsRef<Path>, map: &PreciseMap, target: &TriM
         target.n_faces()
     );
     for p in &map.points {
-        let _ = writeln!(s, "{} {:e} {:e} {:e}", p.face, p.bary[0], p.bary[1], p.bary[2]);
+        let _ = writeln!(
+            s,
+            "{} {:e} {:e} {:e}",
+            p.face, p.bary[0], p.bary[1], p.bary[2]
+        );
     }
     atomic_write(path.as_ref(), s.as_bytes())
 }
@@ -131,7 +148,9 @@ fn header_field(h: &str, key: &str) -> Option<usize> {
 
 fn parse_precise(text: &str, p: &Path) -> Result<PreciseMap> {
     let mut lines = text.lines().enumerate();
-    let (_, head) = lines.next().ok_or_else(|| MeshError::parse(p, "empty file"))?;
+    let (_, head) = lines
+        .next()
+        .ok_or_else(|| MeshError::parse(p, "empty file"))?;
     let n = header_field(head, "source_vertices")
         .ok_or_else(|| MeshError::parse(p, "line 1: precise-map header lacks source_vertices=N"))?;
     let mut points = Vec::with_capacity(n);
@@ -141,7 +160,12 @@ fn parse_precise(text: &str, p: &Path) -> Result<PreciseMap> {
             continue;
         }
         let mut it = t.split_whitespace();
-        let bad = || MeshError::parse(p, format!("line {}: expected `face w0 w1 w2`, found {t:?}", ln + 1));
+        let bad = || {
+            MeshError::parse(
+                p,
+                format!("line {}: expected `face w0 w1 w2`, found {t:?}", ln + 1),
+            )
+        };
         let face: u32 = it.next().and_then(|s| s.parse().ok()).ok_or_else(bad)?;
         let mut bary = [0.0; 3];
         for w in &mut bary {
@@ -152,7 +176,10 @@ fn parse_precise(text: &str, p: &Path) -> Result<PreciseMap> {
     if points.len() != n {
         return Err(MeshError::parse(
             p,
-            format!("header says {n} source vertices but the file has {} rows (truncated?)", points.len()),
+            format!(
+                "header says {n} source vertices but the file has {} rows (truncated?)",
+                points.len()
+            ),
         ));
     }
     Ok(PreciseMap { points })
@@ -163,14 +190,22 @@ pub fn read_precise_map(path: impl AsRef<Path>) -> Result<PreciseMap> {
     let p = path.as_ref();
     let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
     if !text.starts_with(PRECISE_HEADER) {
-        return Err(MeshError::parse(p, format!("missing the `{PRECISE_HEADER}` header")));
+        return Err(MeshError::parse(
+            p,
+            format!("missing the `{PRECISE_HEADER}` header"),
+        ));
     }
     parse_precise(&text, p)
 }
 
 /// Reads either kind of map, telling them apart by the precise-map header (whatever the
 /// extension), and validates it against the meshes. `one_based` applies to vertex maps.
-pub fn read_map(path: impl AsRef<Path>, source: &TriMesh, target: &TriMesh, one_based: bool) -> Result<MapFile> {
+pub fn read_map(
+    path: impl AsRef<Path>,
+    source: &TriMesh,
+    target: &TriMesh,
+    one_based: bool,
+) -> Result<MapFile> {
     let p = path.as_ref();
     let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
     let wrap = |e: MeshError| match e {
@@ -182,18 +217,35 @@ pub fn read_map(path: impl AsRef<Path>, source: &TriMesh, target: &TriMesh, one_
         m.validate(source, target).map_err(wrap)?;
         Ok(MapFile::Precise(m))
     } else {
-        let m = read_vertex_map(p, one_based, Some((source.n_vertices(), target.n_vertices())))?;
+        let m = read_vertex_map(
+            p,
+            one_based,
+            Some((source.n_vertices(), target.n_vertices())),
+        )?;
         Ok(MapFile::Vertex(m))
     }
 }
 
 /// Writes P12 as a Matrix Market coordinate file (1-based, real general), atomically.
-pub fn write_precise_map_mtx(path: impl AsRef<Path>, map: &PreciseMap, target: &TriMesh) -> Result<()> {
+pub fn write_precise_map_mtx(
+    path: impl AsRef<Path>,
+    map: &PreciseMap,
+    target: &TriMesh,
+) -> Result<()> {
     let t = map.triplets(target);
     let mut s = String::with_capacity(t.len() * 32);
     let _ = writeln!(s, "%%MatrixMarket matrix coordinate real general");
-    let _ = writeln!(s, "% noniso precise map P12: row = source vertex, column = target vertex");
-    let _ = writeln!(s, "{} {} {}", map.points.len(), target.n_vertices(), t.len());
+    let _ = writeln!(
+        s,
+        "% noniso precise map P12: row = source vertex, column = target vertex"
+    );
+    let _ = writeln!(
+        s,
+        "{} {} {}",
+        map.points.len(),
+        target.n_vertices(),
+        t.len()
+    );
     for (r, c, v) in t {
         let _ = writeln!(s, "{} {} {:e}", r + 1, c + 1, v);
     }
@@ -202,7 +254,11 @@ pub fn write_precise_map_mtx(path: impl AsRef<Path>, map: &PreciseMap, target: &
 
 /// Reads landmark pairs `source_vertex target_vertex` (0-based unless `one_based`), checking
 /// the range against the meshes when given.
-pub fn read_landmarks(path: impl AsRef<Path>, one_based: bool, meshes: Option<(&TriMesh, &TriMesh)>) -> Result<Vec<(u32, u32)>> {
+pub fn read_landmarks(
+    path: impl AsRef<Path>,
+    one_based: bool,
+    meshes: Option<(&TriMesh, &TriMesh)>,
+) -> Result<Vec<(u32, u32)>> {
     let p = path.as_ref();
     let text = std::fs::read_to_string(p).map_err(|e| MeshError::io(p, e))?;
     let mut out = Vec::new();
@@ -216,9 +272,17 @@ pub fn read_landmarks(path: impl AsRef<Path>, one_based: bool, meshes: Option<(&
             .filter(|s| !s.is_empty())
             .map(|s| s.parse::<i64>())
             .collect::<std::result::Result<_, _>>()
-            .map_err(|_| MeshError::parse(p, format!("line {}: expected two vertex indices, found {t:?}", ln + 1)))?;
+            .map_err(|_| {
+                MeshError::parse(
+                    p,
+                    format!("line {}: expected two vertex indices, found {t:?}", ln + 1),
+                )
+            })?;
         if v.len() != 2 {
-            return Err(MeshError::parse(p, format!("line {}: expected two vertex indices, found {t:?}", ln + 1)));
+            return Err(MeshError::parse(
+                p,
+                format!("line {}: expected two vertex indices, found {t:?}", ln + 1),
+            ));
         }
         let (a, b) = (v[0] - one_based as i64, v[1] - one_based as i64);
         if let Some((s, tg)) = meshes {

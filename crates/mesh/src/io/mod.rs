@@ -105,8 +105,15 @@ pub fn read_raw(path: impl AsRef<Path>) -> Result<RawMesh> {
     }
     let fmt = MeshFormat::from_path(path).or_else(|| sniff(&bytes));
     let text = || {
-        std::str::from_utf8(&bytes)
-            .map_err(|e| MeshError::parse(path, format!("not a text file (invalid UTF-8 at byte {})", e.valid_up_to())))
+        std::str::from_utf8(&bytes).map_err(|e| {
+            MeshError::parse(
+                path,
+                format!(
+                    "not a text file (invalid UTF-8 at byte {})",
+                    e.valid_up_to()
+                ),
+            )
+        })
     };
     match fmt {
         Some(MeshFormat::Off) => off::parse_off(text()?, path),
@@ -124,7 +131,8 @@ fn sniff(bytes: &[u8]) -> Option<MeshFormat> {
         Some(MeshFormat::Ply)
     } else if bytes.starts_with(b"glTF") {
         Some(MeshFormat::Glb)
-    } else if bytes.starts_with(b"OFF") || bytes.starts_with(b"COFF") || bytes.starts_with(b"NOFF") {
+    } else if bytes.starts_with(b"OFF") || bytes.starts_with(b"COFF") || bytes.starts_with(b"NOFF")
+    {
         Some(MeshFormat::Off)
     } else {
         None
@@ -145,9 +153,15 @@ pub fn read_mesh_with(path: impl AsRef<Path>, opts: &MeshOptions) -> Result<(Tri
             path: path.to_path_buf(),
             message: format!("invalid mesh: {r}"),
         },
-        MeshError::IndexOutOfRange { face, vertex, n_vertices } => MeshError::Parse {
+        MeshError::IndexOutOfRange {
+            face,
+            vertex,
+            n_vertices,
+        } => MeshError::Parse {
             path: path.to_path_buf(),
-            message: format!("face {face} references vertex {vertex} but the mesh has {n_vertices} vertices"),
+            message: format!(
+                "face {face} references vertex {vertex} but the mesh has {n_vertices} vertices"
+            ),
         },
         MeshError::NonFinite { vertex, coords } => MeshError::Parse {
             path: path.to_path_buf(),
@@ -165,7 +179,9 @@ pub fn read_mesh_with(path: impl AsRef<Path>, opts: &MeshOptions) -> Result<(Tri
 pub fn write_mesh(mesh: &TriMesh, path: impl AsRef<Path>) -> Result<()> {
     let path = path.as_ref();
     let bytes = match MeshFormat::from_path(path) {
-        Some(MeshFormat::Obj) => obj::to_obj(mesh.vertices(), mesh.faces(), None, None).into_bytes(),
+        Some(MeshFormat::Obj) => {
+            obj::to_obj(mesh.vertices(), mesh.faces(), None, None).into_bytes()
+        }
         Some(MeshFormat::Off) => off::to_off(mesh.vertices(), mesh.faces()).into_bytes(),
         Some(MeshFormat::Ply) => ply::to_ply(mesh.vertices(), mesh.faces()),
         _ => {

@@ -248,7 +248,9 @@ pub fn read_npz(path: impl AsRef<Path>) -> Result<Vec<(String, NpyArray)>> {
             )));
         }
         if flags & 0x08 != 0 {
-            return Err(err("streamed zip members (data descriptor) are not supported".into()));
+            return Err(err(
+                "streamed zip members (data descriptor) are not supported".into(),
+            ));
         }
         let name_start = pos + 30;
         if name_start + nlen + xlen + csize > bytes.len() {

@@ -25,9 +25,9 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<RawMesh> {
             Some("v") => {
                 let mut xyz = [0.0; 3];
                 for (d, x) in xyz.iter_mut().enumerate() {
-                    let t = it
-                        .next()
-                        .ok_or_else(|| err(ln, format!("vertex has {d} coordinates, expected 3")))?;
+                    let t = it.next().ok_or_else(|| {
+                        err(ln, format!("vertex has {d} coordinates, expected 3"))
+                    })?;
                     *x = parse_f64(t).ok_or_else(|| err(ln, format!("bad number {t:?}")))?;
                 }
                 vertices.push(xyz);
@@ -47,7 +47,10 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<RawMesh> {
                     idx.push(i);
                 }
                 if idx.len() < 3 {
-                    return Err(err(ln, format!("face has {} vertices (at least 3 needed)", idx.len())));
+                    return Err(err(
+                        ln,
+                        format!("face has {} vertices (at least 3 needed)", idx.len()),
+                    ));
                 }
                 for c in 1..idx.len() - 1 {
                     faces.push([idx[0], idx[c], idx[c + 1]]);
@@ -57,7 +60,10 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<RawMesh> {
         }
     }
     if vertices.is_empty() && faces.is_empty() {
-        return Err(MeshError::parse(path, "no vertices or faces found (not an OBJ file?)"));
+        return Err(MeshError::parse(
+            path,
+            "no vertices or faces found (not an OBJ file?)",
+        ));
     }
     Ok(RawMesh { vertices, faces })
 }

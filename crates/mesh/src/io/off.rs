@@ -18,7 +18,10 @@ pub fn parse_off(text: &str, path: &Path) -> Result<RawMesh> {
     if !head_up.ends_with("OFF") {
         return Err(err(line, format!("expected an OFF header, found {head:?}")));
     }
-    if !matches!(head_up.as_str(), "OFF" | "COFF" | "NOFF" | "CNOFF" | "NCOFF" | "STOFF") {
+    if !matches!(
+        head_up.as_str(),
+        "OFF" | "COFF" | "NOFF" | "CNOFF" | "NCOFF" | "STOFF"
+    ) {
         return Err(err(line, format!("unsupported OFF variant {head:?}")));
     }
     let mut count = |what: &str| -> Result<usize> {
@@ -45,9 +48,9 @@ pub fn parse_off(text: &str, path: &Path) -> Result<RawMesh> {
         let rest = tokens.rest_of_line();
         let mut it = std::iter::once(first).chain(rest.split_whitespace());
         for (d, x) in xyz.iter_mut().enumerate() {
-            let t = it.next().ok_or_else(|| {
-                err(l, format!("vertex {i} has {d} coordinates, expected 3"))
-            })?;
+            let t = it
+                .next()
+                .ok_or_else(|| err(l, format!("vertex {i} has {d} coordinates, expected 3")))?;
             *x = parse_f64(t).ok_or_else(|| err(l, format!("vertex {i}: bad number {t:?}")))?;
         }
         vertices.push(xyz);
@@ -66,16 +69,19 @@ pub fn parse_off(text: &str, path: &Path) -> Result<RawMesh> {
         let mut it = rest.split_whitespace();
         let mut idx = Vec::with_capacity(k);
         for c in 0..k {
-            let t = it.next().ok_or_else(|| {
-                err(l, format!("face {f} lists {c} of its {k} vertex indices"))
-            })?;
+            let t = it
+                .next()
+                .ok_or_else(|| err(l, format!("face {f} lists {c} of its {k} vertex indices")))?;
             idx.push(
                 t.parse::<i64>()
                     .map_err(|_| err(l, format!("face {f}: bad vertex index {t:?}")))?,
             );
         }
         if k < 3 {
-            return Err(err(l, format!("face {f} has {k} vertices (at least 3 needed)")));
+            return Err(err(
+                l,
+                format!("face {f} has {k} vertices (at least 3 needed)"),
+            ));
         }
         for c in 1..k - 1 {
             faces.push([idx[0], idx[c], idx[c + 1]]);

@@ -84,7 +84,9 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
         }
         lines.push(line);
         if lines.len() > 10_000 {
-            return Err(err("header longer than 10000 lines (not a PLY file?)".into()));
+            return Err(err(
+                "header longer than 10000 lines (not a PLY file?)".into()
+            ));
         }
     }
     if lines.first().map(String::as_str) != Some("ply") {
@@ -101,7 +103,9 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                     Some("ascii") => Format::Ascii,
                     Some("binary_little_endian") => Format::BinLe,
                     Some("binary_big_endian") => Format::BinBe,
-                    other => return Err(err(format!("header line {ln}: unknown format {other:?}"))),
+                    other => {
+                        return Err(err(format!("header line {ln}: unknown format {other:?}")));
+                    }
                 })
             }
             Some("element") => {
@@ -145,8 +149,16 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
     let body = &bytes[pos..];
     let mut reader: Box<dyn ValueReader> = match format {
         Format::Ascii => Box::new(AsciiReader::new(body)),
-        Format::BinLe => Box::new(BinReader { b: body, pos: 0, be: false }),
-        Format::BinBe => Box::new(BinReader { b: body, pos: 0, be: true }),
+        Format::BinLe => Box::new(BinReader {
+            b: body,
+            pos: 0,
+            be: false,
+        }),
+        Format::BinBe => Box::new(BinReader {
+            b: body,
+            pos: 0,
+            be: true,
+        }),
     };
     let mut vertices: Vec<[f64; 3]> = Vec::new();
     let mut faces: Vec<[i64; 3]> = Vec::new();
@@ -171,7 +183,9 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
             vertices.reserve(el.count);
             let found = xyz.iter().flatten().count();
             if found != 3 {
-                return Err(err("vertex element lacks one of the x, y, z properties".into()));
+                return Err(err(
+                    "vertex element lacks one of the x, y, z properties".into()
+                ));
             }
         }
         for i in 0..el.count {
@@ -179,18 +193,27 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
             for (k, prop) in el.props.iter().enumerate() {
                 let ctx = || format!("{} {i} of {}, property {}", el.name, el.count, prop.name);
                 if let Some(ct) = prop.list {
-                    let n = reader.read(ct).map_err(|m| err(format!("{}: {m}", ctx())))?;
+                    let n = reader
+                        .read(ct)
+                        .map_err(|m| err(format!("{}: {m}", ctx())))?;
                     if !(0.0..=1e7).contains(&n) {
                         return Err(err(format!("{}: bad list length {n}", ctx())));
                     }
                     list.clear();
                     for _ in 0..n as usize {
-                        list.push(reader.read(prop.ty).map_err(|m| err(format!("{}: {m}", ctx())))?);
+                        list.push(
+                            reader
+                                .read(prop.ty)
+                                .map_err(|m| err(format!("{}: {m}", ctx())))?,
+                        );
                     }
                     let is_index = prop.name == "vertex_indices" || prop.name == "vertex_index";
                     if is_face && is_index {
                         if list.len() < 3 {
-                            return Err(err(format!("face {i} has {} vertices (at least 3 needed)", list.len())));
+                            return Err(err(format!(
+                                "face {i} has {} vertices (at least 3 needed)",
+                                list.len()
+                            )));
                         }
                         for c in 1..list.len() - 1 {
                             faces.push([list[0] as i64, list[c] as i64, list[c + 1] as i64]);
@@ -199,7 +222,9 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                         strips_to_faces(&list, &mut faces);
                     }
                 } else {
-                    let v = reader.read(prop.ty).map_err(|m| err(format!("{}: {m}", ctx())))?;
+                    let v = reader
+                        .read(prop.ty)
+                        .map_err(|m| err(format!("{}: {m}", ctx())))?;
                     if is_vertex {
                         if let Some(d) = xyz[k] {
                             p[d] = v;
@@ -260,7 +285,10 @@ impl ValueReader for BinReader<'_> {
     fn read(&mut self, t: Scalar) -> std::result::Result<f64, String> {
         let n = t.size();
         if self.pos + n > self.b.len() {
-            return Err(format!("truncated binary data at byte {} of the body", self.pos));
+            return Err(format!(
+                "truncated binary data at byte {} of the body",
+                self.pos
+            ));
         }
         let mut buf = [0u8; 8];
         buf[..n].copy_from_slice(&self.b[self.pos..self.pos + n]);

@@ -1,0 +1,40 @@
+"""Peer for `cargo xtask bench gw`: POT's entropic Gromov-Wasserstein on the inputs written by
+the Rust side (D0, D, mu0, mu, pi0 as .npy), same iteration (square loss, PGD solver,
+epsilon = 4 * alpha, see crates/gw/src/gw.rs). Prints one JSON object."""
+import json
+import sys
+import time
+
+import numpy as np
+import ot
+
+
+def main():
+    d, alpha, iters, tol, reps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+    D0 = np.load(f"{d}/d0.npy")
+    D = np.load(f"{d}/d.npy")
+    mu0 = np.load(f"{d}/mu0.npy")
+    mu = np.load(f"{d}/mu.npy")
+    pi0 = np.load(f"{d}/pi0.npy")
+    times = []
+    T = None
+    log = None
+    for _ in range(reps):
+        t = time.perf_counter()
+        T, log = ot.gromov.entropic_gromov_wasserstein(
+            D0, D, mu0, mu, loss_fun="square_loss", epsilon=4.0 * alpha, symmetric=True,
+            G0=pi0, max_iter=iters, tol=0.0, solver="PGD", log=True,
+            numItermax=1_000_000, stopThr=tol)
+        times.append(time.perf_counter() - t)
+    marg = float(np.abs(T.sum(1) - mu0).sum() + np.abs(T.sum(0) - mu).sum())
+    out = {"time": times, "gw_dist": float(log["gw_dist"]), "marginal_error": marg}
+    try:
+        ours = np.load(f"{d}/pi_ours.npy")
+        out["plan_l1_diff"] = float(np.abs(ours - T).sum())
+    except FileNotFoundError:
+        pass
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

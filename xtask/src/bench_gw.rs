@@ -1,0 +1,219 @@
+//! `cargo xtask bench gw`: entropic Gromov–Wasserstein (thesis Alg. C.1) beside POT's
+//! `ot.gromov.entropic_gromov_wasserstein` (square loss, PGD, epsilon = 4 alpha) on the same
+//! inputs in the same run, plus the cost of the implicit gradient w.r.t. D0 (App. C) for
+//! n = 1000, n0 = 1024. Medians over repetitions.
+
+use std::time::Instant;
+
+use faer::Mat;
+use noniso_gw::{GwOptions, GwProblem, GwStart, SinkhornOptions, entropic_gw, entropic_gw_taped};
+use noniso_mesh::io::npy::write_npy;
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+
+use crate::pyenv::{median, run_script, workspace_root};
+
+const USAGE: &str = "usage: cargo xtask bench gw [--sizes 250,500,1000] [--iters I] [--reps R] [--pot-reps R] [--no-grad]";
+
+fn dist(p: &[[f64; 3]]) -> Mat<f64> {
+    let n = p.len();
+    let mut d = Mat::from_fn(n, n, |i, j| {
+        ((p[i][0] - p[j][0]).powi(2) + (p[i][1] - p[j][1]).powi(2) + (p[i][2] - p[j][2]).powi(2))
+            .sqrt()
+    });
+    let mut m = 0.0f64;
+    for j in 0..n {
+        for i in 0..n {
+            m = m.max(d[(i, j)]);
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            d[(i, j)] /= m;
+        }
+    }
+    d
+}
+
+fn cloud(rng: &mut SmallRng, n: usize, flat: bool) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|_| {
+            let z = if flat { 0.0 } else { rng.random::<f64>() };
+            [rng.random::<f64>(), 1.3 * rng.random::<f64>(), z]
+        })
+        .collect()
+}
+
+fn col_major(m: &Mat<f64>) -> Vec<f64> {
+    // .npy is C order: write row-major.
+    let mut v = Vec::with_capacity(m.nrows() * m.ncols());
+    for i in 0..m.nrows() {
+        for j in 0..m.ncols() {
+            v.push(m[(i, j)]);
+        }
+    }
+    v
+}
+
+fn save(dir: &std::path::Path, name: &str, m: &Mat<f64>) -> Result<(), String> {
+    write_npy(dir.join(name), &[m.nrows(), m.ncols()], &col_major(m)).map_err(|e| e.to_string())
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let mut sizes = vec![250usize, 500, 1000];
+    let mut iters = 10usize;
+    let mut reps = 3usize;
+    let mut pot_reps = 1usize;
+    let mut grad = true;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut val = || it.next().ok_or_else(|| format!("{a} needs a value\n{USAGE}"));
+        match a.as_str() {
+            "--sizes" => {
+                sizes = val()?
+                    .split(',')
+                    .map(|s| s.trim().parse::<usize>().map_err(|_| format!("bad size {s:?}")))
+                    .collect::<Result<_, _>>()?
+            }
+            "--iters" => iters = val()?.parse().map_err(|_| "bad --iters")?,
+            "--reps" => reps = val()?.parse().map_err(|_| "bad --reps")?,
+            "--pot-reps" => pot_reps = val()?.parse().map_err(|_| "bad --pot-reps")?,
+            "--no-grad" => grad = false,
+            _ => return Err(format!("unknown argument {a:?}\n{USAGE}")),
+        }
+    }
+    let alpha = 0.005;
+    let tol = 1e-9;
+    println!(
+        "bench gw: entropic GW, alpha = {alpha} (POT epsilon = {}), I = {iters}, Sinkhorn marginal tol {tol}, {} threads",
+        4.0 * alpha,
+        rayon::current_num_threads()
+    );
+    println!(
+        "{:>6} {:>6} | {:>10} {:>10} {:>7} | {:>13} {:>13} {:>9} | {:>9} {:>9}",
+        "n0", "n", "ours [s]", "POT [s]", "ratio", "GW ours", "GW POT", "rel diff", "plan L1", "sweeps"
+    );
+    for &n in &sizes {
+        let mut rng = SmallRng::seed_from_u64(7 + n as u64);
+        let d0 = dist(&cloud(&mut rng, n, true));
+        let d = dist(&cloud(&mut rng, n, false));
+        let mu0 = vec![1.0 / n as f64; n];
+        let mu = vec![1.0 / n as f64; n];
+        let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).map_err(|e| e.to_string())?;
+        let mut o = GwOptions::with(alpha, iters);
+        o.sinkhorn = SinkhornOptions::with_tol(tol);
+        o.sinkhorn.max_iters = 1_000_000;
+        let mut o0 = o.clone();
+        o0.iterations = 0;
+        let init = entropic_gw(&p, None, &o0).map_err(|e| e.to_string())?;
+        let start = GwStart {
+            gamma: init.gamma.as_ref(),
+            log_v: None,
+            log_w: None,
+        };
+        let mut times = Vec::new();
+        let mut res = None;
+        for _ in 0..reps.max(1) {
+            let t = Instant::now();
+            let r = entropic_gw(&p, Some(&start), &o).map_err(|e| e.to_string())?;
+            times.push(t.elapsed().as_secs_f64());
+            res = Some(r);
+        }
+        let res = res.expect("at least one repetition");
+        let dir = workspace_root().join("target").join("bench-gw").join(format!("n{n}"));
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        save(&dir, "d0.npy", &d0)?;
+        save(&dir, "d.npy", &d)?;
+        write_npy(dir.join("mu0.npy"), &[n], &mu0).map_err(|e| e.to_string())?;
+        write_npy(dir.join("mu.npy"), &[n], &mu).map_err(|e| e.to_string())?;
+        save(&dir, "pi0.npy", &init.coupling(&mu0, &mu))?;
+        save(&dir, "pi_ours.npy", &res.coupling(&mu0, &mu))?;
+        let out = run_script(
+            "bench_gw.py",
+            &[
+                dir.display().to_string(),
+                alpha.to_string(),
+                iters.to_string(),
+                tol.to_string(),
+                pot_reps.max(1).to_string(),
+            ],
+        )?;
+        let js: serde_json::Value =
+            serde_json::from_str(out.trim()).map_err(|e| format!("bad POT output {out:?}: {e}"))?;
+        let pot_t = median(
+            &js["time"]
+                .as_array()
+                .ok_or("POT output lacks time")?
+                .iter()
+                .filter_map(|x| x.as_f64())
+                .collect::<Vec<_>>(),
+        );
+        let pot_gw = js["gw_dist"].as_f64().unwrap_or(f64::NAN);
+        let plan = js["plan_l1_diff"].as_f64().unwrap_or(f64::NAN);
+        let ours_t = median(&times);
+        println!(
+            "{:>6} {:>6} | {:>10.4} {:>10.4} {:>6.1}x | {:>13.9} {:>13.9} {:>9.2e} | {:>9.2e} {:>9}",
+            n,
+            n,
+            ours_t,
+            pot_t,
+            pot_t / ours_t,
+            res.gw_loss,
+            pot_gw,
+            (res.gw_loss - pot_gw).abs() / pot_gw.abs(),
+            plan,
+            res.info.sinkhorn_iterations
+        );
+    }
+    if grad {
+        gradient_cost(reps)?;
+    }
+    Ok(())
+}
+
+/// Metric alignment layer timing at the thesis' size: n = 1000 source points, the 32 × 32
+/// distorted grid (n0 = 1024): initial 50 iterations, then I = 5 warm-started taped iterations
+/// and the backward pass to dL/dD0 (§5.4 "Timing": ~1 s, ~0.2 s and ~1 s on a GPU).
+fn gradient_cost(reps: usize) -> Result<(), String> {
+    let n = 1000;
+    let mut rng = SmallRng::seed_from_u64(99);
+    let d = dist(&cloud(&mut rng, n, false));
+    let mu = vec![1.0 / n as f64; n];
+    let (d0, mu0) = noniso_gw::grid_metric(&noniso_gw::GridOptions::default());
+    let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).map_err(|e| e.to_string())?;
+    let o50 = GwOptions::with(0.005, 50);
+    let mut o5 = GwOptions::with(0.005, 5);
+    o5.sinkhorn = SinkhornOptions::with_tol(1e-10);
+    let (mut t50, mut t5, mut tb) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let init = entropic_gw(&p, None, &o50).map_err(|e| e.to_string())?;
+        t50.push(t.elapsed().as_secs_f64());
+        let start = GwStart {
+            gamma: init.gamma.as_ref(),
+            log_v: Some(&init.log_v),
+            log_w: Some(&init.log_w),
+        };
+        let t = Instant::now();
+        let (res, tape) = entropic_gw_taped(&p, Some(&start), &o5).map_err(|e| e.to_string())?;
+        t5.push(t.elapsed().as_secs_f64());
+        let g = Mat::from_fn(1024, n, |i, k| ((i * 7 + k * 3) % 11) as f64 - 5.0);
+        let t = Instant::now();
+        let grad = tape.backward(g.as_ref()).map_err(|e| e.to_string())?;
+        tb.push(t.elapsed().as_secs_f64());
+        last = Some((res, grad));
+    }
+    let (res, grad) = last.expect("at least one repetition");
+    println!(
+        "metric alignment layer, n0 = 1024 (32x32 distorted grid), n = {n}: initial 50 iterations {:.3} s, 5 taped warm-started iterations {:.3} s ({} sweeps), backward dL/dD0 {:.3} s (5 Schur systems of size {}, max residual {:.1e}); median of {}",
+        median(&t50),
+        median(&t5),
+        res.info.sinkhorn_iterations,
+        median(&tb),
+        grad.info.system_size,
+        grad.info.max_residual,
+        reps.max(1)
+    );
+    Ok(())
+}
