@@ -3,6 +3,7 @@
 mod bench_mesh;
 mod data;
 mod pyenv;
+mod suite;
 
 use std::process::ExitCode;
 
@@ -28,6 +29,7 @@ fn main() -> ExitCode {
         ["data", "check", rest @ ..] => data::check(rest),
         ["fixtures"] => write_fixtures(),
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
+        ["suite", rest @ ..] => suite::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {
             println!("{USAGE}");
             Ok(())

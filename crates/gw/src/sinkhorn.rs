@@ -24,6 +24,37 @@ use crate::error::{GwError, Result};
 /// Columns per parallel work item; fixed so results do not depend on the thread count.
 pub(crate) const CHUNK: usize = 32;
 
+/// Below this many matrix entries the sweeps run on the calling thread (rayon overhead).
+const PAR_WORK: usize = 1 << 17;
+
+/// `with_min_len` argument: no splitting for small problems.
+#[inline]
+pub(crate) fn min_len(entries: usize, items: usize) -> usize {
+    if entries >= PAR_WORK { 1 } else { items.max(1) }
+}
+
+/// Dot product with four independent accumulators (vectorizable, order fixed).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// Options of the Sinkhorn projection (Alg. C.1 `Sinkhorn-Projection`).
 #[derive(Debug, Clone)]
 #[non_exhaustive]
@@ -253,10 +284,13 @@ fn rebuild(
 ) {
     let n0 = z.nrows();
     let ncols = z.ncols();
+    let nch = ncols.div_ceil(CHUNK);
+    let ml_cols = min_len(n0 * ncols, ncols);
+    let ml_ch = min_len(n0 * ncols, nch);
     // g_k = -lse_i(Z_ik + f_i + ln mu0_i)
     {
         let fr: &[f64] = f;
-        g.par_iter_mut().enumerate().for_each(|(k, gk)| {
+        g.par_iter_mut().with_min_len(ml_cols).enumerate().for_each(|(k, gk)| {
             let col = z.col(k);
             let mut m = f64::NEG_INFINITY;
             for i in 0..n0 {
@@ -274,6 +308,7 @@ fn rebuild(
     ws.partial
         .par_chunks_mut(n0.max(1))
         .zip(ws.partial2.par_chunks_mut(n0.max(1)))
+        .with_min_len(ml_ch)
         .enumerate()
         .for_each(|(c, (pm, ps))| {
             pm.fill(f64::NEG_INFINITY);
@@ -293,9 +328,8 @@ fn rebuild(
                 }
             }
         });
-    let nch = ncols.div_ceil(CHUNK);
     let (pmax, psum) = (&ws.partial, &ws.partial2);
-    f.par_iter_mut().enumerate().for_each(|(i, fi)| {
+    f.par_iter_mut().with_min_len(min_len(n0 * ncols, n0)).enumerate().for_each(|(i, fi)| {
         let mut m = f64::NEG_INFINITY;
         for c in 0..nch {
             m = m.max(pmax[c * n0 + i]);
@@ -310,7 +344,7 @@ fn rebuild(
         *fi = -(m + s.ln());
     });
     let fr: &[f64] = f;
-    ws.kt.par_cols_mut().enumerate().for_each(|(k, out)| {
+    ws.kt.par_cols_mut().with_min_len(ml_cols).enumerate().for_each(|(k, out)| {
         let col = z.col(k);
         let gk = gr[k];
         for i in 0..n0 {
@@ -336,6 +370,7 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
         .par_chunks_mut(n0.max(1))
         .zip(ws.z_new.par_chunks_mut(CHUNK))
         .zip(ws.colerr.par_iter_mut())
+        .with_min_len(min_len(n0 * ncols, ncols.div_ceil(CHUNK)))
         .enumerate()
         .map(|(c, ((pr, zn), ce))| {
             pr.fill(0.0);
@@ -344,10 +379,7 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
             for (jj, znk) in zn.iter_mut().enumerate() {
                 let k = c * CHUNK + jj;
                 let col = kt.col(k);
-                let mut t = 0.0;
-                for i in 0..n0 {
-                    t += col[i] * a[i];
-                }
+                let t = dot(col, &a);
                 err += mu[k] * (zs[k] * t - 1.0).abs();
                 if !(t > 1e-280 && t.is_finite()) {
                     ok = false;
@@ -373,17 +405,13 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
     }
     let nch = ncols.div_ceil(CHUNK);
     let pr = &ws.partial;
-    let mut bad = false;
-    for i in 0..n0 {
-        let mut r = 0.0;
-        for c in 0..nch {
-            r += pr[c * n0 + i];
+    ws.r.copy_from_slice(&pr[..n0]);
+    for c in 1..nch {
+        for (r, x) in ws.r.iter_mut().zip(&pr[c * n0..(c + 1) * n0]) {
+            *r += x;
         }
-        if !(r > 1e-280 && r.is_finite()) {
-            bad = true;
-        }
-        ws.r[i] = r;
     }
+    let bad = ws.r.iter().any(|r| !(*r > 1e-280 && r.is_finite()));
     if bad {
         return None;
     }
@@ -471,7 +499,8 @@ fn absorb(f: &mut [f64], g: &mut [f64], ws: &mut SinkhornWorkspace) {
     // and scale K̃ so that the represented Γ is unchanged.
     let n0 = ws.kt.nrows();
     let (u, zs) = (&ws.u, &ws.zs);
-    ws.kt.par_cols_mut().enumerate().for_each(|(k, col)| {
+    let ml = min_len(n0 * zs.len(), zs.len());
+    ws.kt.par_cols_mut().with_min_len(ml).enumerate().for_each(|(k, col)| {
         let zk = zs[k];
         for i in 0..n0 {
             col[i] *= u[i] * zk;
@@ -492,23 +521,32 @@ fn finalize(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> f64 {
     let n0 = ws.kt.nrows();
     let ncols = ws.kt.ncols();
     let kt = &ws.kt;
-    let colerr: f64 = (0..ncols)
-        .into_par_iter()
-        .map(|k| {
-            let col = kt.col(k);
-            let t: f64 = col.iter().zip(mu0).map(|(x, m)| x * m).sum();
-            mu[k] * (t - 1.0).abs()
+    let nch = ncols.div_ceil(CHUNK);
+    let colerr: f64 = ws
+        .partial
+        .par_chunks_mut(n0.max(1))
+        .zip(ws.colerr.par_iter_mut())
+        .with_min_len(min_len(n0 * ncols, nch))
+        .enumerate()
+        .map(|(c, (pr, ce))| {
+            pr.fill(0.0);
+            let mut e = 0.0;
+            for k in c * CHUNK..((c + 1) * CHUNK).min(ncols) {
+                let col = kt.col(k);
+                e += mu[k] * (dot(col, mu0) - 1.0).abs();
+                for i in 0..n0 {
+                    pr[i] += col[i] * mu[k];
+                }
+            }
+            *ce = e;
+            0.0
         })
-        .collect::<Vec<_>>()
-        .iter()
-        .sum();
+        .sum::<f64>()
+        + ws.colerr.iter().sum::<f64>();
     let mut rowerr = 0.0;
-    let rows: Vec<f64> = (0..n0)
-        .into_par_iter()
-        .map(|i| (0..ncols).map(|k| kt.get(i, k) * mu[k]).sum::<f64>())
-        .collect();
     for i in 0..n0 {
-        rowerr += mu0[i] * (rows[i] - 1.0).abs();
+        let r: f64 = (0..nch).map(|c| ws.partial[c * n0 + i]).sum();
+        rowerr += mu0[i] * (r - 1.0).abs();
     }
     colerr + rowerr
 }

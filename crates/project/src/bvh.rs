@@ -36,10 +36,9 @@ pub(crate) struct Node {
 pub(crate) struct BallTree {
     pub k: usize,
     pub nodes: Vec<Node>,
-    /// Node centres, `nodes.len() × k`.
-    pub centers: Vec<f64>,
-    /// Node axes, `nodes.len() × 2 × k` (zero rows when a node is a single point).
-    pub axes: Vec<f64>,
+    /// Node frames `[c, e1, e2]`, `nodes.len() × 3k` (centre and axes; an axis is zero when
+    /// the node's corners do not span it).
+    pub frames: Vec<f64>,
     /// Primitive ids in leaf order.
     pub order: Vec<u32>,
 }
@@ -53,8 +52,7 @@ struct Builder<'a> {
     leaf_size: usize,
     order: Vec<u32>,
     nodes: Vec<Node>,
-    centers: Vec<f64>,
-    axes: Vec<f64>,
+    frames: Vec<f64>,
     keys: Vec<(f64, u32)>,
 }
 
@@ -94,8 +92,7 @@ impl BallTree {
             leaf_size: leaf_size.max(1),
             order: ids,
             nodes: Vec::with_capacity(2 * n / leaf_size.max(1) + 1),
-            centers: Vec::new(),
-            axes: Vec::new(),
+            frames: Vec::new(),
             keys: Vec::new(),
         };
         if n > 0 {
@@ -104,8 +101,7 @@ impl BallTree {
         BallTree {
             k,
             nodes: b.nodes,
-            centers: b.centers,
-            axes: b.axes,
+            frames: b.frames,
             order: b.order,
         }
     }
@@ -115,16 +111,10 @@ impl BallTree {
     #[inline]
     pub fn lower_bound_sq(&self, i: usize, p: &[f64]) -> f64 {
         let k = self.k;
-        let c = &self.centers[i * k..(i + 1) * k];
-        let ax = &self.axes[2 * i * k..(2 * i + 2) * k];
+        let fr = &self.frames[3 * i * k..3 * (i + 1) * k];
+        let (c, ax) = fr.split_at(k);
         let (e1, e2) = ax.split_at(k);
-        let (mut n2, mut b1, mut b2) = (0.0, 0.0, 0.0);
-        for j in 0..k {
-            let d = p[j] - c[j];
-            n2 += d * d;
-            b1 += d * e1[j];
-            b2 += d * e2[j];
-        }
+        let (n2, b1, b2) = crate::point_triangle::node_sums(p, c, e1, e2);
         let nd = &self.nodes[i];
         let sphere = (n2.sqrt() - nd.radius).max(0.0);
         let g1 = (b1.abs() - nd.extent[0]).max(0.0);
@@ -236,9 +226,9 @@ impl Builder<'_> {
             count: (hi - lo) as u32,
             right: 0,
         });
-        self.centers.extend_from_slice(&c);
-        self.axes.extend_from_slice(&e1);
-        self.axes.extend_from_slice(&e2);
+        self.frames.extend_from_slice(&c);
+        self.frames.extend_from_slice(&e1);
+        self.frames.extend_from_slice(&e2);
         if hi - lo <= self.leaf_size || dir.iter().all(|&x| x == 0.0) {
             // A leaf (or all centres coincide: keep them in one oversized leaf).
             return idx as u32;

@@ -17,8 +17,9 @@ use faer::{Accum, MatMut, MatRef, Par};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum NearestMethod {
-    /// Run the tree on a sample of queries and switch to brute force if it examines more
-    /// than a fixed fraction of the vertices (measured crossover; see `docs/benchmarks.md`).
+    /// Run the tree on a sample of queries and switch to brute force if the tree's work
+    /// (vertex distances plus node tests, each a pass over k numbers) exceeds the measured
+    /// cost of a brute-force pass (see `docs/benchmarks.md`).
     #[default]
     Auto,
     /// Ball-tree search.
@@ -33,8 +34,10 @@ const QB: usize = 64;
 const VB: usize = 1024;
 /// Auto: queries sampled with the tree before choosing.
 const AUTO_SAMPLE: usize = 32;
-/// Auto: switch to brute force when the tree examines more than this fraction of vertices.
-pub(crate) const AUTO_FRACTION: f64 = 0.2;
+/// Auto: brute force costs about `1 / AUTO_GEMM_GAIN` of one tree distance evaluation per
+/// vertex (dense products run at several times the flop rate of the scattered tree kernels);
+/// measured on FAUST 5k at k = 30 and 120 (`cargo xtask bench project`).
+pub(crate) const AUTO_GEMM_GAIN: f64 = 40.0;
 
 /// Vertex search structures of a projector.
 #[derive(Debug, Clone)]
@@ -55,6 +58,8 @@ pub(crate) struct NearestHit {
     pub vertex: u32,
     pub sq_dist: f64,
     pub examined: u32,
+    /// Tree nodes whose bound was evaluated (0 for brute force).
+    pub nodes: u32,
 }
 
 impl VertexSearch {
@@ -94,6 +99,7 @@ impl VertexSearch {
         let t = &self.tree;
         let mut best = (f64::INFINITY, u32::MAX);
         let mut examined = 0u32;
+        let mut nodes = 1u32;
         stack.clear();
         stack.push((t.lower_bound_sq(0, p), 0));
         while let Some((lb, i)) = stack.pop() {
@@ -111,6 +117,7 @@ impl VertexSearch {
                 }
             } else {
                 let (l, r) = (i + 1, nd.right);
+                nodes += 2;
                 let (bl, br) = (t.lower_bound_sq(l as usize, p), t.lower_bound_sq(r as usize, p));
                 // Push the farther child first so the nearer one is explored first.
                 if bl <= br {
@@ -126,6 +133,7 @@ impl VertexSearch {
             vertex: best.1,
             sq_dist: best.0,
             examined,
+            nodes,
         }
     }
 
@@ -193,6 +201,7 @@ impl VertexSearch {
                 vertex: best.1,
                 sq_dist: best.0,
                 examined: nv as u32 + examined,
+                nodes: 0,
             });
         }
     }
@@ -223,8 +232,12 @@ pub(crate) fn nearest_all(
                 .chunks_exact(k)
                 .map(|q| tree_one(q, &mut buf, &mut stack))
                 .collect();
-            let mean = head.iter().map(|h| h.examined as f64).sum::<f64>() / s.max(1) as f64;
-            if mean > AUTO_FRACTION * vs.ids.len() as f64 {
+            let work = head
+                .iter()
+                .map(|h| h.examined as f64 + 3.0 * h.nodes as f64)
+                .sum::<f64>()
+                / s.max(1) as f64;
+            if work > vs.ids.len() as f64 / AUTO_GEMM_GAIN {
                 NearestMethod::BruteForce
             } else {
                 NearestMethod::Tree

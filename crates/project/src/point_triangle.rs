@@ -92,17 +92,62 @@ pub(crate) fn face_gram(a: &[f64], b: &[f64], c: &[f64]) -> FaceGram {
     FaceGram { a: aa, b: bb, c: cc }
 }
 
+/// Lanes of the multi-accumulator kernels below: independent partial sums let the compiler
+/// keep several products in flight (and use SIMD registers) without reassociating a single
+/// floating-point sum, so the results are deterministic.
+const LANES: usize = 4;
+
 /// Query-dependent Gram entries `(D, E, F)` for the point `p` and the triangle `(a, b, c)`.
 #[inline]
 pub(crate) fn query_gram(p: &[f64], a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64, f64) {
-    let (mut d, mut e, mut f) = (0.0, 0.0, 0.0);
-    for i in 0..p.len() {
-        let di = a[i] - p[i];
-        d += (b[i] - a[i]) * di;
-        e += (c[i] - a[i]) * di;
-        f += di * di;
+    let n = p.len();
+    let (a, b, c) = (&a[..n], &b[..n], &c[..n]);
+    let (mut d, mut e, mut f) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    let m = n - n % LANES;
+    for i in (0..m).step_by(LANES) {
+        for l in 0..LANES {
+            let ai = a[i + l];
+            let di = ai - p[i + l];
+            d[l] += (b[i + l] - ai) * di;
+            e[l] += (c[i + l] - ai) * di;
+            f[l] += di * di;
+        }
     }
-    (d, e, f)
+    let (mut d0, mut e0, mut f0) = (0.0, 0.0, 0.0);
+    for i in m..n {
+        let di = a[i] - p[i];
+        d0 += (b[i] - a[i]) * di;
+        e0 += (c[i] - a[i]) * di;
+        f0 += di * di;
+    }
+    let red = |x: [f64; LANES], t: f64| (x[0] + x[1]) + (x[2] + x[3]) + t;
+    (red(d, d0), red(e, e0), red(f, f0))
+}
+
+/// `(|p − c|², (p − c)·e1, (p − c)·e2)`: the three sums of a ball-tree node test.
+#[inline]
+pub(crate) fn node_sums(p: &[f64], c: &[f64], e1: &[f64], e2: &[f64]) -> (f64, f64, f64) {
+    let n = p.len();
+    let (c, e1, e2) = (&c[..n], &e1[..n], &e2[..n]);
+    let (mut s, mut t, mut u) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    let m = n - n % LANES;
+    for i in (0..m).step_by(LANES) {
+        for l in 0..LANES {
+            let d = p[i + l] - c[i + l];
+            s[l] += d * d;
+            t[l] += d * e1[i + l];
+            u[l] += d * e2[i + l];
+        }
+    }
+    let (mut s0, mut t0, mut u0) = (0.0, 0.0, 0.0);
+    for i in m..n {
+        let d = p[i] - c[i];
+        s0 += d * d;
+        t0 += d * e1[i];
+        u0 += d * e2[i];
+    }
+    let red = |x: [f64; LANES], t: f64| (x[0] + x[1]) + (x[2] + x[3]) + t;
+    (red(s, s0), red(t, t0), red(u, u0))
 }
 
 /// Squared distance between `p` and the point with barycentric weights `w` on `(a, b, c)`,
@@ -120,12 +165,22 @@ pub(crate) fn sq_dist_bary(p: &[f64], a: &[f64], b: &[f64], c: &[f64], w: [f64; 
 /// Squared Euclidean distance between two k-vectors.
 #[inline]
 pub(crate) fn sq_dist(x: &[f64], y: &[f64]) -> f64 {
-    let mut s = 0.0;
-    for i in 0..x.len() {
-        let d = x[i] - y[i];
-        s += d * d;
+    let n = x.len();
+    let y = &y[..n];
+    let mut s = [0.0; LANES];
+    let m = n - n % LANES;
+    for i in (0..m).step_by(LANES) {
+        for l in 0..LANES {
+            let d = x[i + l] - y[i + l];
+            s[l] += d * d;
+        }
     }
-    s
+    let mut s0 = 0.0;
+    for i in m..n {
+        let d = x[i] - y[i];
+        s0 += d * d;
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + s0
 }
 
 /// Projects `p` onto the triangle `(a, b, c)` in R^k; returns the barycentric weights of the

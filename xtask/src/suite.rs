@@ -1,0 +1,212 @@
+//! `cargo xtask suite [--quick] [--only NAME]`: the integration suite. Each entry composes the
+//! crates end to end on real data and returns figures (errors, distortions, timings). Accuracy
+//! figures are compared with their floors in `xtask/suite_floors.json`; the suite fails when one
+//! is worse — regression protection for results, not only for code. Timings are printed, never
+//! checked.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use noniso_mesh::geodesic::{FastMarching, HeatOptions, HeatSolver, dijkstra_distances};
+use noniso_mesh::io::read_mesh_with;
+use noniso_mesh::sampling::{SamplingMetric, farthest_point_sampling};
+use noniso_mesh::{MeshOptions, TriMesh};
+use serde::Deserialize;
+
+/// Whether larger or smaller values of a figure are better.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Better {
+    /// Smaller is better (errors, distortions).
+    Lower,
+    /// Larger is better (accuracies, coverage).
+    Higher,
+}
+
+/// One measured figure.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// Figure name, unique within its entry.
+    pub name: String,
+    /// Measured value.
+    pub value: f64,
+    /// Timings are reported but never compared with a floor.
+    pub is_timing: bool,
+}
+
+impl Figure {
+    pub fn accuracy(name: &str, value: f64) -> Self {
+        Self {
+            name: name.into(),
+            value,
+            is_timing: false,
+        }
+    }
+    pub fn timing(name: &str, value: f64) -> Self {
+        Self {
+            name: name.into(),
+            value,
+            is_timing: true,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct Floor {
+    floor: f64,
+    better: Better,
+}
+
+/// A suite entry.
+pub struct Entry {
+    /// Unique name (`crate.pipeline`).
+    pub name: &'static str,
+    /// Part of the quick run in `.ci/run`.
+    pub quick: bool,
+    /// The pipeline.
+    pub run: fn(&Path) -> Result<Vec<Figure>, String>,
+}
+
+pub fn entries() -> Vec<Entry> {
+    vec![
+        Entry {
+            name: "mesh.geodesics_faust",
+            quick: true,
+            run: geodesics_faust,
+        },
+        Entry {
+            name: "mesh.geodesics_cat_full",
+            quick: false,
+            run: geodesics_cat_full,
+        },
+    ]
+}
+
+pub(crate) fn load(root: &Path, rel: &str) -> Result<TriMesh, String> {
+    read_mesh_with(root.join(rel), &MeshOptions::repairing())
+        .map(|(m, _)| m)
+        .map_err(|e| e.to_string())
+}
+
+/// Heat method and Dijkstra against fast marching from farthest-point sources on a real mesh:
+/// mean relative difference normalized by the FMM distance (vertices beyond 5% of the max
+/// distance from the source), and the fraction of vertices where Dijkstra falls below FMM (it
+/// must be ≥ the surface distance).
+fn geodesic_agreement(m: &TriMesh, n_sources: usize) -> Result<Vec<Figure>, String> {
+    let t = Instant::now();
+    let sources = farthest_point_sampling(m, n_sources, 0, SamplingMetric::Euclidean);
+    let fmm = FastMarching::new(m);
+    let heat = HeatSolver::new(m, &HeatOptions::default()).map_err(|e| e.to_string())?;
+    let t_setup = t.elapsed().as_secs_f64();
+    let (mut rel_heat, mut rel_dij, mut cnt, mut below) = (0.0, 0.0, 0usize, 0usize);
+    let (mut t_fmm, mut t_heat) = (0.0, 0.0);
+    for &s in &sources {
+        let t = Instant::now();
+        let df = fmm.distances_from_vertices(&[s]);
+        t_fmm += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let dh = heat.distances(&[s]);
+        t_heat += t.elapsed().as_secs_f64();
+        let dd = dijkstra_distances(m, &[s]);
+        let dmax = df.iter().cloned().fold(0.0, f64::max);
+        for i in 0..df.len() {
+            if df[i] > 0.05 * dmax {
+                rel_heat += (dh[i] - df[i]).abs() / df[i];
+                rel_dij += (dd[i] - df[i]) / df[i];
+                cnt += 1;
+                if dd[i] < df[i] * (1.0 - 1e-9) {
+                    below += 1;
+                }
+            }
+        }
+    }
+    let k = sources.len() as f64;
+    Ok(vec![
+        Figure::accuracy("heat_vs_fmm_mean_rel_diff", rel_heat / cnt as f64),
+        Figure::accuracy("dijkstra_vs_fmm_mean_rel_excess", rel_dij / cnt as f64),
+        Figure::accuracy("dijkstra_below_fmm_fraction", below as f64 / cnt as f64),
+        Figure::timing("setup_s", t_setup),
+        Figure::timing("fmm_per_source_s", t_fmm / k),
+        Figure::timing("heat_per_source_s", t_heat / k),
+    ])
+}
+
+fn geodesics_faust(root: &Path) -> Result<Vec<Figure>, String> {
+    let m = load(root, "faust_5k/vtx_5k/tr_reg_000.off")?;
+    geodesic_agreement(&m, 10)
+}
+
+fn geodesics_cat_full(root: &Path) -> Result<Vec<Figure>, String> {
+    let m = load(root, "tosca_full/cat0.off")?;
+    geodesic_agreement(&m, 5)
+}
+
+pub fn run(args: &[&str]) -> Result<(), String> {
+    let mut quick = false;
+    let mut only: Option<String> = None;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match *a {
+            "--quick" => quick = true,
+            "--only" => only = Some(it.next().ok_or("--only needs a name")?.to_string()),
+            _ => return Err("usage: cargo xtask suite [--quick] [--only NAME]".into()),
+        }
+    }
+    let root = crate::data::data_root();
+    if !root.is_dir() {
+        return Err(format!("data directory {} not found (set NONISO_DATA)", root.display()));
+    }
+    let floors_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("suite_floors.json");
+    let floors: BTreeMap<String, Floor> = serde_json::from_str(
+        &std::fs::read_to_string(&floors_path).map_err(|e| format!("{}: {e}", floors_path.display()))?,
+    )
+    .map_err(|e| format!("{}: {e}", floors_path.display()))?;
+    let mut failures = Vec::new();
+    println!("| entry | figure | value | floor | status |");
+    println!("|---|---|---:|---:|---|");
+    for e in entries() {
+        if quick && !e.quick {
+            continue;
+        }
+        if only.as_deref().is_some_and(|o| !e.name.contains(o)) {
+            continue;
+        }
+        let t = Instant::now();
+        let figs = match (e.run)(&root) {
+            Ok(f) => f,
+            Err(err) => {
+                println!("| {} | — | — | — | ERROR: {err} |", e.name);
+                failures.push(format!("{}: {err}", e.name));
+                continue;
+            }
+        };
+        for f in figs.iter().chain(std::iter::once(&Figure::timing("total_s", t.elapsed().as_secs_f64()))) {
+            let key = format!("{}/{}", e.name, f.name);
+            let (floor_s, status) = match (f.is_timing, floors.get(&key)) {
+                (true, _) => ("—".to_string(), "timing".to_string()),
+                (false, None) => {
+                    failures.push(format!("{key}: no floor recorded in suite_floors.json"));
+                    ("—".into(), "NO FLOOR".into())
+                }
+                (false, Some(fl)) => {
+                    let ok = f.value.is_finite()
+                        && match fl.better {
+                            Better::Lower => f.value <= fl.floor,
+                            Better::Higher => f.value >= fl.floor,
+                        };
+                    if !ok {
+                        failures.push(format!("{key}: {} is worse than its floor {}", f.value, fl.floor));
+                    }
+                    (format!("{:.6}", fl.floor), if ok { "ok".into() } else { "WORSE".into() })
+                }
+            };
+            println!("| {} | {} | {:.6} | {floor_s} | {status} |", e.name, f.name, f.value);
+        }
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("suite failed:\n  {}", failures.join("\n  ")))
+    }
+}
