@@ -113,14 +113,16 @@ pub fn affine_metric(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> Option<[[f64; 2]; 2]
 
 /// Conformal distortion σ1/σ2 + σ2/σ1 − 2 of the affine map from triangle `p` to triangle `q`
 /// (σ the singular values of its 3 × 2 Jacobian), computed as tr G / √det G − 2 with G = JᵀJ.
-/// NaN for a degenerate `p`, +inf for a degenerate image.
+/// NaN for a degenerate `p`, +inf for a degenerate image (σ2 ≤ ~1e-10 σ1).
 pub fn triangle_conformal_distortion(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> f64 {
     match affine_metric(p, q) {
         None => f64::NAN,
         Some(g) => {
             let tr = g[0][0] + g[1][1];
             let det = g[0][0] * g[1][1] - g[0][1] * g[1][0];
-            if !(det > 1e-300 * tr * tr) {
+            // σ2/σ1 below ~1e-10 (det G / (tr G)² ≤ 1e-20) is a collapsed image up to
+            // rounding: corners mapped to the same point or onto a line.
+            if !(det > 1e-20 * tr * tr) {
                 return f64::INFINITY;
             }
             (tr / det.sqrt() - 2.0).max(0.0)

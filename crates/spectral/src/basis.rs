@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use faer::{Accum, Mat, MatRef, Par};
+use faer::{Mat, MatRef};
 
 use crate::eigen::{EigenInfo, EigenOptions, generalized_eigen};
 use crate::error::{Result, SpectralError};
@@ -67,16 +67,7 @@ impl LaplaceBasis {
     pub fn project(&self, f: MatRef<'_, f64>) -> Mat<f64> {
         assert_eq!(f.nrows(), self.n_vertices(), "project: f must have #V rows");
         let af = Mat::<f64>::from_fn(f.nrows(), f.ncols(), |i, j| self.mass[i] * f[(i, j)]);
-        let mut out = Mat::<f64>::zeros(self.k(), f.ncols());
-        faer::linalg::matmul::matmul(
-            out.as_mut(),
-            Accum::Replace,
-            self.evecs.transpose(),
-            af.as_ref(),
-            1.0,
-            Par::rayon(0),
-        );
-        out
+        crate::dense::matmul_tn(self.evecs.as_ref(), af.as_ref())
     }
 
     /// Spectral coefficients of one function.
@@ -94,7 +85,7 @@ impl LaplaceBasis {
     #[track_caller]
     pub fn reconstruct(&self, c: MatRef<'_, f64>) -> Mat<f64> {
         assert_eq!(c.nrows(), self.k(), "reconstruct: c must have k rows");
-        &self.evecs * c
+        crate::dense::matmul(self.evecs.as_ref(), c)
     }
 
     /// The basis restricted to its first `k` functions.

@@ -101,3 +101,25 @@ pub fn sparse_times_dense(w: &noniso_mesh::SparseMat, x: MatRef<'_, f64>) -> Mat
     });
     out
 }
+
+/// Eigendecomposition of a symmetric matrix (lower triangle read), sequential (deterministic):
+/// eigenvalues ascending and the orthonormal eigenvectors as columns.
+pub fn sym_eig(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), faer::linalg::evd::EvdError> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
+    let n = a.nrows();
+    let mut s = faer::diag::Diag::<f64>::zeros(n);
+    let mut u = Mat::<f64>::zeros(n, n);
+    let params = Default::default();
+    let req = self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, params);
+    let mut mem = MemBuffer::new(req);
+    self_adjoint_evd(
+        a,
+        s.as_mut(),
+        Some(u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        params,
+    )?;
+    Ok(((0..n).map(|i| s[i]).collect(), u))
+}

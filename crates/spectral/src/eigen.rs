@@ -17,7 +17,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use faer::{Accum, Mat, MatRef, Par, Side};
+use faer::{Mat, MatRef};
+
+use crate::dense::{matmul, matmul_tn, sparse_times_dense, sym_eig};
 
 use crate::error::{Result, SpectralError};
 use crate::factor::{Inertia, SparseCholesky, SymbolicPattern, inertia, shifted_matrix};
@@ -163,11 +165,6 @@ pub struct GeneralizedEigen {
     pub info: EigenInfo,
 }
 
-fn default_par() -> Par {
-    let t = rayon::current_num_threads();
-    if t <= 1 { Par::Seq } else { Par::rayon(t) }
-}
-
 /// Validates inputs; returns the total mass.
 fn validate(w: &SparseMat, mass: &[f64], k: usize) -> Result<f64> {
     let n = w.nrows();
@@ -228,17 +225,8 @@ fn relative_residuals(
     mass: &[f64],
     lam: &[f64],
     phi: MatRef<'_, f64>,
-    par: Par,
 ) -> Vec<f64> {
-    let mut wphi = Mat::<f64>::zeros(phi.nrows(), phi.ncols());
-    faer::sparse::linalg::matmul::sparse_dense_matmul(
-        wphi.as_mut(),
-        Accum::Replace,
-        w.as_ref(),
-        phi,
-        1.0,
-        par,
-    );
+    let wphi = sparse_times_dense(w, phi);
     residuals_from(wphi.as_ref(), phi, mass, lam)
 }
 
@@ -260,7 +248,6 @@ pub fn generalized_eigen(
     let t_total = Instant::now();
     let total_mass = validate(w, mass, k)?;
     let n = w.nrows();
-    let par = default_par();
     let mhat: Vec<f64> = mass.iter().map(|m| m / total_mass).collect();
     let extra = opts.extra.unwrap_or((k / 2).max(20));
     let b = opts.block_size.max(1);
@@ -269,7 +256,7 @@ pub fn generalized_eigen(
     let mut out = if n <= opts.dense_threshold || m + b > n {
         dense_eigen(w, &mhat, k, opts)?
     } else {
-        lanczos_eigen(w, &mhat, k, p, m, opts, par)?
+        lanczos_eigen(w, &mhat, k, p, m, opts)?
     };
     // Back to the input scale.
     for l in &mut out.evals {
@@ -295,13 +282,10 @@ fn dense_eigen(w: &SparseMat, mhat: &[f64], k: usize, opts: &EigenOptions) -> Re
         }
     }
     let s = Mat::<f64>::from_fn(n, n, |i, j| 0.5 * (s[(i, j)] + s[(j, i)]));
-    let evd = s
-        .self_adjoint_eigen(Side::Lower)
-        .map_err(|e| SpectralError::DenseEigen(format!("{e:?}")))?;
-    let evals: Vec<f64> = (0..k).map(|i| evd.S()[i]).collect();
-    let u = evd.U();
+    let (ev, u) = sym_eig(s.as_ref()).map_err(|e| SpectralError::DenseEigen(format!("{e:?}")))?;
+    let evals: Vec<f64> = ev[..k].to_vec();
     let evecs = Mat::<f64>::from_fn(n, k, |i, j| u[(i, j)] * d[i]);
-    let residuals = relative_residuals(w, mhat, &evals, evecs.as_ref(), Par::Seq);
+    let residuals = relative_residuals(w, mhat, &evals, evecs.as_ref());
     let norm_s = gershgorin(w, mhat);
     let converged = residuals
         .iter()
@@ -340,43 +324,31 @@ fn refine(
     x: MatRef<'_, f64>,
     lam: &[f64],
     sigma: f64,
-    par: Par,
 ) -> Option<(Vec<f64>, Mat<f64>, Mat<f64>)> {
     let (n, p) = (x.nrows(), x.ncols());
     let mut tx = Mat::<f64>::zeros(n, p);
-    op.apply(x, tx.as_mut(), par);
+    op.apply(x, tx.as_mut());
     let phi = Mat::<f64>::from_fn(n, p, |i, j| tx[(i, j)] * inv_sqrt[i] * (lam[j] - sigma));
-    let mut wphi = Mat::<f64>::zeros(n, p);
-    faer::sparse::linalg::matmul::sparse_dense_matmul(
-        wphi.as_mut(),
-        Accum::Replace,
-        w.as_ref(),
-        phi.as_ref(),
-        1.0,
-        par,
-    );
+    let wphi = sparse_times_dense(w, phi.as_ref());
     let aphi = Mat::<f64>::from_fn(n, p, |i, j| phi[(i, j)] * mhat[i]);
-    let mut ga = Mat::<f64>::zeros(p, p);
-    let mut gw = Mat::<f64>::zeros(p, p);
-    faer::linalg::matmul::matmul(ga.as_mut(), Accum::Replace, phi.transpose(), aphi.as_ref(), 1.0, par);
-    faer::linalg::matmul::matmul(gw.as_mut(), Accum::Replace, phi.transpose(), wphi.as_ref(), 1.0, par);
+    let ga = matmul_tn(phi.as_ref(), aphi.as_ref());
+    let gw = matmul_tn(phi.as_ref(), wphi.as_ref());
     let ga = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (ga[(i, j)] + ga[(j, i)]));
-    let llt = ga.llt(Side::Lower).ok()?;
-    let l = llt.L();
-    // C = L⁻¹ G_W L⁻ᵀ.
-    let mut c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (gw[(i, j)] + gw[(j, i)]));
-    faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, c.as_mut(), par);
-    let mut ct = c.transpose().to_owned();
-    faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, ct.as_mut(), par);
-    let c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (ct[(i, j)] + ct[(j, i)]));
-    let evd = c.self_adjoint_eigen(Side::Lower).ok()?;
-    let mut z = evd.U().to_owned();
-    faer::linalg::triangular_solve::solve_upper_triangular_in_place(l.transpose(), z.as_mut(), par);
-    let mu: Vec<f64> = (0..p).map(|i| evd.S()[i]).collect();
-    let mut phi2 = Mat::<f64>::zeros(n, p);
-    let mut wphi2 = Mat::<f64>::zeros(n, p);
-    faer::linalg::matmul::matmul(phi2.as_mut(), Accum::Replace, phi.as_ref(), z.as_ref(), 1.0, par);
-    faer::linalg::matmul::matmul(wphi2.as_mut(), Accum::Replace, wphi.as_ref(), z.as_ref(), 1.0, par);
+    let gw = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (gw[(i, j)] + gw[(j, i)]));
+    // G_A^{-1/2} from its eigendecomposition (G_A ≈ I: the columns are nearly A-orthonormal).
+    let (ea, qa) = sym_eig(ga.as_ref()).ok()?;
+    if ea[0] <= 1e-12 * ea[p - 1] {
+        return None;
+    }
+    let ginv = Mat::<f64>::from_fn(p, p, |i, j| {
+        (0..p).map(|t| qa[(i, t)] * qa[(j, t)] / ea[t].sqrt()).sum()
+    });
+    let c = &ginv * &gw * &ginv;
+    let c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (c[(i, j)] + c[(j, i)]));
+    let (mu, u) = sym_eig(c.as_ref()).ok()?;
+    let z = &ginv * &u;
+    let phi2 = matmul(phi.as_ref(), z.as_ref());
+    let wphi2 = matmul(wphi.as_ref(), z.as_ref());
     Some((mu, phi2, wphi2))
 }
 
@@ -409,7 +381,6 @@ fn lanczos_eigen(
     p: usize,
     m: usize,
     opts: &EigenOptions,
-    par: Par,
 ) -> Result<GeneralizedEigen> {
     let n = w.nrows();
     let sigma = opts.shift;
@@ -417,7 +388,7 @@ fn lanczos_eigen(
     let t0 = Instant::now();
     let ksig = shifted_matrix(w, mhat, sigma);
     let pattern = Arc::new(SymbolicPattern::new(&ksig)?);
-    let chol = SparseCholesky::new(pattern.clone(), &ksig, par)?;
+    let chol = SparseCholesky::new(pattern.clone(), &ksig, faer::Par::Seq)?;
     timings.factorization = t0.elapsed().as_secs_f64();
     let op = ShiftInvertOp::new(chol, mhat);
     let inv_sqrt: Vec<f64> = mhat.iter().map(|m| 1.0 / m.sqrt()).collect();
@@ -461,11 +432,11 @@ fn lanczos_eigen(
         let tr = Instant::now();
         let lam: Vec<f64> = snap.theta[..pk].iter().map(|&t| lam_of(t)).collect();
         let phi = to_phi(snap.vectors);
-        let res = relative_residuals(w, mhat, &lam, phi.as_ref(), par);
+        let res = relative_residuals(w, mhat, &lam, phi.as_ref());
         let mut c = (lam, phi, res);
         if conv_count(&c.2, &c.0) < k && c.2[..k].iter().all(|&r| r <= trigger) {
             if let Some((l2, p2, wp2)) =
-                refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma, par)
+                refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma)
             {
                 refinements += 1;
                 let r2 = residuals_from(wp2.as_ref(), p2.as_ref(), mhat, &l2);
@@ -500,13 +471,13 @@ fn lanczos_eigen(
         };
         let ti = Instant::now();
         let mut tau = 0.5 * (lam[jb - 1] + hi);
-        let mut inn = inertia(&pattern, &shifted_matrix(w, mhat, tau), par);
+        let mut inn = inertia(&pattern, &shifted_matrix(w, mhat, tau), faer::Par::Seq);
         for attempt in 1..4 {
             if inn.zero == 0 {
                 break;
             }
             tau = lam[jb - 1] + (hi - lam[jb - 1]) * (0.5 + 0.1 * attempt as f64);
-            inn = inertia(&pattern, &shifted_matrix(w, mhat, tau), par);
+            inn = inertia(&pattern, &shifted_matrix(w, mhat, tau), faer::Par::Seq);
         }
         t_inertia += ti.elapsed().as_secs_f64();
         let passed = inn.zero == 0 && inn.negative == jb;
@@ -522,7 +493,7 @@ fn lanczos_eigen(
         }
         Control::Stop
     };
-    let outcome = block_krylov_schur(&op, p, &lopts, par, &mut monitor);
+    let outcome = block_krylov_schur(&op, p, &lopts, &mut monitor);
     let st = outcome.stats;
     timings.operator = st.time_operator;
     timings.orthogonalization = st.time_orthogonalization;

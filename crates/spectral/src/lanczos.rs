@@ -13,7 +13,9 @@
 
 use std::time::Instant;
 
-use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use faer::{Accum, Mat, MatMut, MatRef};
+
+use crate::dense::{matmul, matmul_nn, matmul_tn, sym_eig};
 
 use crate::op::SymmetricOp;
 
@@ -136,18 +138,14 @@ fn col_slice_mut<'a>(m: MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
 
 /// Orthogonalizes the columns of `w` against `basis` (classical Gram–Schmidt twice, as two
 /// matrix products each) and returns the accumulated coefficients basisᵀ w (before removal).
-fn block_cgs2(basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>, par: Par) -> Mat<f64> {
-    let mut c = Mat::<f64>::zeros(basis.ncols(), w.ncols());
+fn block_cgs2(basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>) -> Mat<f64> {
     if basis.ncols() == 0 {
-        return c;
+        return Mat::<f64>::zeros(0, w.ncols());
     }
-    let mut c2 = Mat::<f64>::zeros(basis.ncols(), w.ncols());
-    for pass in 0..2 {
-        let tgt = if pass == 0 { c.as_mut() } else { c2.as_mut() };
-        faer::linalg::matmul::matmul(tgt, Accum::Replace, basis.transpose(), w.rb(), 1.0, par);
-        let src = if pass == 0 { c.as_ref() } else { c2.as_ref() };
-        faer::linalg::matmul::matmul(w.rb_mut(), Accum::Add, basis, src, -1.0, par);
-    }
+    let mut c = matmul_tn(basis, w.rb());
+    matmul_nn(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0);
+    let c2 = matmul_tn(basis, w.rb());
+    matmul_nn(w.rb_mut(), Accum::Add, basis, c2.as_ref(), -1.0);
     c += &c2;
     c
 }
@@ -161,7 +159,6 @@ fn block_qr(
     mut w: MatMut<'_, f64>,
     ref_norms: &[f64],
     rng: &mut SplitMix,
-    par: Par,
 ) -> Mat<f64> {
     let b = w.ncols();
     let n = w.nrows();
@@ -196,7 +193,7 @@ fn block_qr(
                 }
             }
             let mut col = w.rb_mut().subcols_mut(j, 1);
-            let _ = block_cgs2(basis, col.rb_mut(), par);
+            let _ = block_cgs2(basis, col.rb_mut());
             for _pass in 0..2 {
                 for i in 0..j {
                     let (left, right) = w.rb_mut().split_at_col_mut(j);
@@ -226,18 +223,17 @@ fn random_orthonormal_block(
     basis: MatRef<'_, f64>,
     mut w: MatMut<'_, f64>,
     rng: &mut SplitMix,
-    par: Par,
 ) {
     for j in 0..w.ncols() {
         for x in col_slice_mut(w.rb_mut(), j) {
             *x = rng.next_f64();
         }
     }
-    let _ = block_cgs2(basis, w.rb_mut(), par);
+    let _ = block_cgs2(basis, w.rb_mut());
     let norms: Vec<f64> = (0..w.ncols())
         .map(|j| col_slice(w.rb(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
         .collect();
-    let _ = block_qr(basis, w, &norms, rng, par);
+    let _ = block_qr(basis, w, &norms, rng);
 }
 
 /// Computes the largest eigenpairs of the symmetric operator `op` by block Krylov–Schur,
@@ -250,7 +246,6 @@ pub fn block_krylov_schur(
     op: &dyn SymmetricOp,
     nkeep: usize,
     opts: &LanczosOptions,
-    par: Par,
     monitor: &mut dyn FnMut(&RitzSnapshot<'_>) -> Control,
 ) -> LanczosOutcome {
     let n = op.dim();
@@ -271,7 +266,6 @@ pub fn block_krylov_schur(
         Mat::<f64>::zeros(n, 0).as_ref(),
         v.as_mut().subcols_mut(0, b),
         &mut rng,
-        par,
     );
     let mut members = 0usize;
     let mut wb = Mat::<f64>::zeros(n, b);
@@ -282,7 +276,7 @@ pub fn block_krylov_schur(
         while members + b <= m {
             let j0 = members;
             let t0 = Instant::now();
-            op.apply(v.as_ref().subcols(j0, b), wb.as_mut(), par);
+            op.apply(v.as_ref().subcols(j0, b), wb.as_mut());
             stats.applications += b;
             stats.time_operator += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
@@ -290,7 +284,7 @@ pub fn block_krylov_schur(
                 .map(|j| col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
                 .collect();
             let total = j0 + b;
-            let c = block_cgs2(v.as_ref().subcols(0, total), wb.as_mut(), par);
+            let c = block_cgs2(v.as_ref().subcols(0, total), wb.as_mut());
             for jj in 0..b {
                 for i in 0..total {
                     h[(i, j0 + jj)] = c[(i, jj)];
@@ -309,7 +303,7 @@ pub fn block_krylov_schur(
             let (basis, mut next) = v.as_mut().split_at_col_mut(total);
             let mut next = next.rb_mut().subcols_mut(0, b);
             next.copy_from(wb.as_ref());
-            last_r = block_qr(basis.rb(), next, &ref_norms, &mut rng, par);
+            last_r = block_qr(basis.rb(), next, &ref_norms, &mut rng);
             members += b;
             stats.time_orthogonalization += t1.elapsed().as_secs_f64();
         }
@@ -317,11 +311,8 @@ pub fn block_krylov_schur(
         let t2 = Instant::now();
         let hm = h.as_ref().submatrix(0, 0, members, members);
         let hs = Mat::<f64>::from_fn(members, members, |i, j| 0.5 * (hm[(i, j)] + hm[(j, i)]));
-        let evd = hs
-            .self_adjoint_eigen(Side::Lower)
+        let (s, u) = sym_eig(hs.as_ref())
             .expect("dense symmetric eigensolver converges on a finite matrix");
-        let s = evd.S();
-        let u = evd.U();
         let theta: Vec<f64> = (0..members).rev().map(|i| s[i]).collect();
         let y = Mat::<f64>::from_fn(members, members, |i, j| u[(i, members - 1 - j)]);
         let mut estimates = vec![0.0; p];
@@ -338,15 +329,7 @@ pub fn block_krylov_schur(
         }
         stats.time_rayleigh_ritz += t2.elapsed().as_secs_f64();
         let t3 = Instant::now();
-        let mut x = Mat::<f64>::zeros(n, p);
-        faer::linalg::matmul::matmul(
-            x.as_mut(),
-            Accum::Replace,
-            v.as_ref().subcols(0, members),
-            y.as_ref().subcols(0, p),
-            1.0,
-            par,
-        );
+        let x = matmul(v.as_ref().subcols(0, members), y.as_ref().subcols(0, p));
         stats.time_restart += t3.elapsed().as_secs_f64();
         let t4 = Instant::now();
         let ctl = monitor(&RitzSnapshot {
@@ -378,22 +361,13 @@ pub fn block_krylov_schur(
             let m_new = m.max(default_m(p_new)).max(p_new + 2 * b).min(n - b);
             // Ritz vectors for the enlarged kept set.
             let pe = p_new.min(members);
-            let mut xe = Mat::<f64>::zeros(n, pe);
-            faer::linalg::matmul::matmul(
-                xe.as_mut(),
-                Accum::Replace,
-                v.as_ref().subcols(0, members),
-                y.as_ref().subcols(0, pe),
-                1.0,
-                par,
-            );
+            let xe = matmul(v.as_ref().subcols(0, members), y.as_ref().subcols(0, pe));
             let mut v2 = Mat::<f64>::zeros(n, m_new + 2 * b);
             v2.as_mut().subcols_mut(0, pe).copy_from(xe.as_ref());
             random_orthonormal_block(
                 xe.as_ref(),
                 v2.as_mut().subcols_mut(pe, b),
                 &mut rng,
-                par,
             );
             v = v2;
             h = Mat::<f64>::zeros(m_new + b, m_new + b);
@@ -455,7 +429,7 @@ mod tests {
             block_size: 2,
             ..Default::default()
         };
-        let out = block_krylov_schur(&op, 20, &opts, Par::Seq, &mut |snap| {
+        let out = block_krylov_schur(&op, 20, &opts, &mut |snap| {
             let conv = snap.estimates[..12].iter().all(|&e| e < 1e-11);
             if conv { Control::Stop } else { Control::Continue }
         });
@@ -493,7 +467,7 @@ mod tests {
             block_size: 4,
             ..Default::default()
         };
-        let out = block_krylov_schur(&op, 6, &opts, Par::Seq, &mut |_| Control::Stop);
+        let out = block_krylov_schur(&op, 6, &opts, &mut |_| Control::Stop);
         assert!((out.theta[0] - 3.0).abs() < 1e-10);
         assert!((out.theta[1] - 2.0).abs() < 1e-10);
         assert!((out.theta[2] - 1.0).abs() < 1e-10);

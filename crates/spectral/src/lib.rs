@@ -1,5 +1,6 @@
 //! # noniso-spectral
 pub mod basis;
+pub mod dense;
 pub mod eigen;
 pub mod error;
 pub mod factor;

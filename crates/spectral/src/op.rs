@@ -13,8 +13,9 @@ use crate::factor::SparseCholesky;
 pub trait SymmetricOp: Sync {
     /// Dimension n.
     fn dim(&self) -> usize;
-    /// Writes `Op · x` into `out` (both n × m, m ≥ 1).
-    fn apply(&self, x: MatRef<'_, f64>, out: MatMut<'_, f64>, par: Par);
+    /// Writes `Op · x` into `out` (both n × m, m ≥ 1). Implementations may parallelize but
+    /// should give results independent of the thread count.
+    fn apply(&self, x: MatRef<'_, f64>, out: MatMut<'_, f64>);
 }
 
 /// A dense symmetric matrix as an operator (reference and tests).
@@ -28,8 +29,8 @@ impl SymmetricOp for DenseSymOp {
     fn dim(&self) -> usize {
         self.matrix.nrows()
     }
-    fn apply(&self, x: MatRef<'_, f64>, out: MatMut<'_, f64>, par: Par) {
-        faer::linalg::matmul::matmul(out, faer::Accum::Replace, self.matrix.as_ref(), x, 1.0, par);
+    fn apply(&self, x: MatRef<'_, f64>, out: MatMut<'_, f64>) {
+        crate::dense::matmul_nn(out, faer::Accum::Replace, self.matrix.as_ref(), x, 1.0);
     }
 }
 
@@ -58,22 +59,38 @@ impl SymmetricOp for ShiftInvertOp {
     fn dim(&self) -> usize {
         self.sqrt_mass.len()
     }
-    fn apply(&self, x: MatRef<'_, f64>, mut out: MatMut<'_, f64>, par: Par) {
+    fn apply(&self, x: MatRef<'_, f64>, out: MatMut<'_, f64>) {
+        use rayon::prelude::*;
         let d = &self.sqrt_mass;
-        for j in 0..x.ncols() {
-            let xc = x.col(j);
-            let mut oc = out.rb_mut().col_mut(j);
-            for i in 0..d.len() {
-                oc[i] = d[i] * xc[i];
-            }
+        // Fixed groups of right-hand sides solved in parallel (each group sequentially), so the
+        // result does not depend on the thread count.
+        const GROUP: usize = 8;
+        let mut groups = Vec::new();
+        let mut rest = out;
+        let mut j = 0;
+        while j < x.ncols() {
+            let len = GROUP.min(x.ncols() - j);
+            let (head, tail) = rest.split_at_col_mut(len);
+            groups.push((j, head));
+            rest = tail;
+            j += len;
         }
-        self.chol.solve_in_place(out.rb_mut(), par);
-        for j in 0..out.ncols() {
-            let mut oc = out.rb_mut().col_mut(j);
-            for i in 0..d.len() {
-                oc[i] *= d[i];
+        groups.into_par_iter().for_each(|(j0, mut g)| {
+            for jj in 0..g.ncols() {
+                let xc = x.col(j0 + jj);
+                let mut oc = g.rb_mut().col_mut(jj);
+                for i in 0..d.len() {
+                    oc[i] = d[i] * xc[i];
+                }
             }
-        }
+            self.chol.solve_in_place(g.rb_mut(), Par::Seq);
+            for jj in 0..g.ncols() {
+                let mut oc = g.rb_mut().col_mut(jj);
+                for i in 0..d.len() {
+                    oc[i] *= d[i];
+                }
+            }
+        });
     }
 }
 
