@@ -85,6 +85,8 @@ struct Row {
     precise_s: f64,
     nearest_s: f64,
     nearest_method: String,
+    face_method: String,
+    refined_mean: f64,
     exhaustive_s: f64,
     exhaustive_n: usize,
     exhaustive_agree: bool,
@@ -189,6 +191,8 @@ fn run_case(
         precise_s,
         nearest_s,
         nearest_method: format!("{:?}", nv.method),
+        face_method: format!("{:?}", res.stats.face_method),
+        refined_mean: res.stats.faces_refined_mean,
         exhaustive_s,
         exhaustive_n: n_exh,
         exhaustive_agree,
@@ -301,12 +305,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
             _ => ("-".into(), "-".into(), "-".into()),
         };
         println!(
-            "| {} | {} | {} | {:.3} | {:.4} | {:.4} ({}) | {:.2} | {:.2}{} | {:.0}x | {} | {} | {:.1} ({}) | {:.3}% | {} |",
+            "| {} | {} | {} | {:.3} | {:.4} ({}) | {:.4} ({}) | {:.2} | {:.2}{} | {:.0}x | {} | {} | {:.1} ({}), {:.3}%; {:.1} | {} |",
             r.case,
             r.k,
             r.n_faces,
             r.build_s,
             r.precise_s,
+            r.face_method,
             r.nearest_s,
             r.nearest_method,
             r.precise_s / r.nearest_s,
@@ -318,6 +323,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             r.examined_mean,
             r.examined_max,
             100.0 * r.fraction,
+            r.refined_mean,
             agree
         );
         let _ = r.exhaustive_n;

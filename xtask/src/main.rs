@@ -28,6 +28,7 @@ fn main() -> ExitCode {
     {
         ["data", "check", rest @ ..] => data::check(rest),
         ["fixtures"] => write_fixtures(),
+        ["ci"] => ci(),
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
         ["suite", rest @ ..] => suite::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {
@@ -49,5 +50,29 @@ fn write_fixtures() -> Result<(), String> {
     let dir = pyenv::workspace_root().join("fixtures");
     let files = noniso_mesh::fixtures::write_all(&dir).map_err(|e| e.to_string())?;
     println!("wrote {} files to {}", files.len(), dir.display());
+    Ok(())
+}
+
+/// What `.ci/run` does, step by step, stopping at the first failure.
+fn ci() -> Result<(), String> {
+    let root = pyenv::workspace_root();
+    let steps: &[&[&str]] = &[
+        &["fmt", "--all", "--", "--check"],
+        &["clippy", "--release", "--workspace", "--all-targets", "--", "-D", "warnings"],
+        &["test", "--release", "--workspace", "--all-features"],
+        &["xtask", "data", "check"],
+        &["xtask", "suite", "--quick"],
+    ];
+    for s in steps {
+        println!("== cargo {}", s.join(" "));
+        let st = std::process::Command::new(env!("CARGO"))
+            .args(*s)
+            .current_dir(&root)
+            .status()
+            .map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !st.success() {
+            return Err(format!("cargo {} failed", s.join(" ")));
+        }
+    }
     Ok(())
 }

@@ -27,7 +27,11 @@ pub enum Dataset {
 
 impl Dataset {
     /// All datasets.
-    pub const ALL: [Dataset; 3] = [Dataset::Faust5k, Dataset::ToscaIso5k, Dataset::ToscaNoniso5k];
+    pub const ALL: [Dataset; 3] = [
+        Dataset::Faust5k,
+        Dataset::ToscaIso5k,
+        Dataset::ToscaNoniso5k,
+    ];
 
     /// Directory name under the data root.
     pub fn dir_name(self) -> &'static str {
@@ -86,15 +90,25 @@ impl DatasetPaths {
     }
     /// `vtx_5k/corres/NAME.vts` (1-based ground-truth rows).
     pub fn vts(&self, name: &str) -> PathBuf {
-        self.dir.join("vtx_5k").join("corres").join(format!("{name}.vts"))
+        self.dir
+            .join("vtx_5k")
+            .join("corres")
+            .join(format!("{name}.vts"))
     }
     /// `vtx_5k/corres/NAME.sym.vts` (mirrored ground truth).
     pub fn sym_vts(&self, name: &str) -> PathBuf {
-        self.dir.join("vtx_5k").join("corres").join(format!("{name}.sym.vts"))
+        self.dir
+            .join("vtx_5k")
+            .join("corres")
+            .join(format!("{name}.sym.vts"))
     }
     /// `vtx_5k/maps/METHOD/A_B.map`.
     pub fn map(&self, method: &str, a: &str, b: &str) -> PathBuf {
-        self.dir.join("vtx_5k").join("maps").join(method).join(format!("{a}_{b}.map"))
+        self.dir
+            .join("vtx_5k")
+            .join("maps")
+            .join(method)
+            .join(format!("{a}_{b}.map"))
     }
     /// `vtx_5k/segmentation/A_B.X.seg.{sym,nonsym}`: labels on shape X for the pair (A, B).
     pub fn seg(&self, a: &str, b: &str, on: &str, symmetric: bool) -> PathBuf {
@@ -167,7 +181,12 @@ fn must_exist(path: &Path, what: &str) -> Result<()> {
 
 impl Pair {
     /// Loads meshes and ground truth of the pair (`source`, `target`) of `dataset` under `root`.
-    pub fn load(root: impl AsRef<Path>, dataset: Dataset, source: &str, target: &str) -> Result<Self> {
+    pub fn load(
+        root: impl AsRef<Path>,
+        dataset: Dataset,
+        source: &str,
+        target: &str,
+    ) -> Result<Self> {
         let paths = DatasetPaths::new(root, dataset);
         for (p, w) in [
             (paths.mesh(source), "source mesh"),
@@ -218,7 +237,11 @@ impl Pair {
         self.paths
             .map_methods()
             .into_iter()
-            .filter(|m| self.paths.map(m, &self.source_name, &self.target_name).exists())
+            .filter(|m| {
+                self.paths
+                    .map(m, &self.source_name, &self.target_name)
+                    .exists()
+            })
             .collect()
     }
 
@@ -358,7 +381,11 @@ pub fn check_dataset(root: impl AsRef<Path>) -> Result<Vec<DatasetCheck>> {
             let base = IndexBase::for_map_method(&method);
             let mut min_raw = i64::MAX;
             for f in &files {
-                let stem = f.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+                let stem = f
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned();
                 let (a, b) = split_pair_name(&stem, &nv).ok_or_else(|| EvalError::Missing {
                     path: f.clone(),
                     what: "map file named A_B.map with A and B shapes of the dataset".into(),
@@ -381,7 +408,11 @@ pub fn check_dataset(root: impl AsRef<Path>) -> Result<Vec<DatasetCheck>> {
             let mut files: Vec<PathBuf> = rd.filter_map(|e| e.ok()).map(|e| e.path()).collect();
             files.sort();
             for f in files {
-                let name = f.file_name().unwrap_or_default().to_string_lossy().into_owned();
+                let name = f
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned();
                 // A_B.X.seg.{sym,nonsym}
                 let on = name.split('.').nth(1).unwrap_or_default().to_string();
                 let n = *nv.get(&on).ok_or_else(|| EvalError::Missing {

@@ -83,9 +83,10 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// The 2 × 2 metric G = Jᵀ J of the affine map J (3 × 2) taking the triangle `p` (in a local
-/// orthonormal frame of its plane) to the triangle `q` in R³; `None` for a degenerate `p`.
-pub fn affine_metric(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> Option<[[f64; 2]; 2]> {
+/// Columns j1, j2 of the affine map J (3 × 2) taking the triangle `p` (in a local orthonormal
+/// frame of its plane: first axis along p1 − p0) to the triangle `q` in R³; `None` for a
+/// degenerate `p`.
+pub fn affine_jacobian(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> Option<[[f64; 3]; 2]> {
     let e1 = sub(p[1], p[0]);
     let e2 = sub(p[2], p[0]);
     let l1 = dot(e1, e1).sqrt();
@@ -98,34 +99,34 @@ pub fn affine_metric(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> Option<[[f64; 2]; 2]
     if h <= 1e-300 * l1 || !h.is_finite() {
         return None;
     }
-    // Source edges in the frame: S = [[l1, a], [0, h]]; J = E S⁻¹ with E = [f1 f2].
+    // Source edges in the frame: S = [[l1, a], [0, h]]; J = E S⁻¹ with E = [f1 f2], i.e.
+    // j1 = f1 / l1 and j2 = (f2 − a j1) / h.
     let f1 = sub(q[1], q[0]);
     let f2 = sub(q[2], q[0]);
-    // S⁻¹ = [[1/l1, -a/(l1 h)], [0, 1/h]]: columns of J are j1 = f1/l1, j2 = (f2 - a j1)/h.
     let j1 = f1.map(|x| x / l1);
     let j2 = [
         (f2[0] - a * j1[0]) / h,
         (f2[1] - a * j1[1]) / h,
         (f2[2] - a * j1[2]) / h,
     ];
-    Some([[dot(j1, j1), dot(j1, j2)], [dot(j1, j2), dot(j2, j2)]])
+    Some([j1, j2])
 }
 
 /// Conformal distortion σ1/σ2 + σ2/σ1 − 2 of the affine map from triangle `p` to triangle `q`
-/// (σ the singular values of its 3 × 2 Jacobian), computed as tr G / √det G − 2 with G = JᵀJ.
-/// NaN for a degenerate `p`, +inf for a degenerate image (σ2 ≤ ~1e-10 σ1).
+/// (σ the singular values of its 3 × 2 Jacobian J = [j1 j2]), computed without cancellation as
+/// (σ1² + σ2²)/(σ1 σ2) − 2 = (|j1|² + |j2|²)/|j1 × j2| − 2. NaN for a degenerate `p`, +inf
+/// for a collapsed image (σ2/σ1 below ~1e-10: corners mapped to one point or onto a line).
 pub fn triangle_conformal_distortion(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> f64 {
-    match affine_metric(p, q) {
+    match affine_jacobian(p, q) {
         None => f64::NAN,
-        Some(g) => {
-            let tr = g[0][0] + g[1][1];
-            let det = g[0][0] * g[1][1] - g[0][1] * g[1][0];
-            // σ2/σ1 below ~1e-10 (det G / (tr G)² ≤ 1e-20) is a collapsed image up to
-            // rounding: corners mapped to the same point or onto a line.
-            if !(det > 1e-20 * tr * tr) {
+        Some([j1, j2]) => {
+            let tr = dot(j1, j1) + dot(j2, j2);
+            let c = cross(j1, j2);
+            let area = dot(c, c).sqrt();
+            if area.is_nan() || area <= 1e-10 * tr {
                 return f64::INFINITY;
             }
-            (tr / det.sqrt() - 2.0).max(0.0)
+            (tr / area - 2.0).max(0.0)
         }
     }
 }
@@ -135,18 +136,22 @@ fn tri_area(p: [[f64; 3]; 3]) -> f64 {
     0.5 * dot(c, c).sqrt()
 }
 
+/// A source triangle and its image triangle (`None` when a corner is unmatched).
+type FacePair = ([[f64; 3]; 3], Option<[[f64; 3]; 3]>);
+
 /// Corners of each source face and of its image (`None` where a corner is unmatched).
-fn face_pairs(
-    source: &TriMesh,
-    images: &[Option<[f64; 3]>],
-) -> Vec<([[f64; 3]; 3], Option<[[f64; 3]; 3]>)> {
+fn face_pairs(source: &TriMesh, images: &[Option<[f64; 3]>]) -> Vec<FacePair> {
     let v = source.vertices();
     source
         .faces()
         .iter()
         .map(|t| {
             let p = t.map(|i| v[i as usize]);
-            let q = match (images[t[0] as usize], images[t[1] as usize], images[t[2] as usize]) {
+            let q = match (
+                images[t[0] as usize],
+                images[t[1] as usize],
+                images[t[2] as usize],
+            ) {
                 (Some(a), Some(b), Some(c)) => Some([a, b, c]),
                 _ => None,
             };
@@ -281,7 +286,10 @@ pub fn coverage(source: &TriMesh, target: &TriMesh, map: &MapPoints) -> Result<f
         }
     }
     let fa = target.face_areas();
-    let covered: f64 = (0..target.n_faces()).filter(|&f| hit[f]).map(|f| fa[f]).sum();
+    let covered: f64 = (0..target.n_faces())
+        .filter(|&f| hit[f])
+        .map(|f| fa[f])
+        .sum();
     Ok(covered / target.total_area())
 }
 
@@ -387,7 +395,9 @@ pub fn segmentation_compatibility(
         .iter()
         .enumerate()
         .filter_map(|(i, p)| p.map(|p| (i, p)))
-        .filter(|(i, p)| target_labels[p.nearest_corner_vertex(target) as usize] == source_labels[*i])
+        .filter(|(i, p)| {
+            target_labels[p.nearest_corner_vertex(target) as usize] == source_labels[*i]
+        })
         .map(|(i, _)| a[i])
         .sum();
     Ok(ok / a.iter().sum::<f64>())

@@ -105,13 +105,15 @@ impl GroundTruth {
     }
 
     fn validate(&self, n_source: usize, n_target: usize) -> Result<()> {
-        let check = |what: &str, v: &[u32], n: usize| {
-            match v.iter().enumerate().find(|(_, x)| **x as usize >= n) {
-                Some((i, x)) => Err(EvalError::Mismatch(format!(
-                    "ground truth row {i}: {what} vertex {x} but the mesh has {n} vertices"
-                ))),
-                None => Ok(()),
-            }
+        let check = |what: &str, v: &[u32], n: usize| match v
+            .iter()
+            .enumerate()
+            .find(|(_, x)| **x as usize >= n)
+        {
+            Some((i, x)) => Err(EvalError::Mismatch(format!(
+                "ground truth row {i}: {what} vertex {x} but the mesh has {n} vertices"
+            ))),
+            None => Ok(()),
         };
         check("source", &self.source, n_source)?;
         check("target", &self.target, n_target)?;

@@ -10,6 +10,7 @@
 //! Maps enter as [`MapPoints`] (the image of every source vertex as a surface point of the
 //! target, `None` when unmatched), built from a `VertexMap`, a `PreciseMap` or published rows.
 
+pub mod benchmark;
 pub mod curve;
 pub mod dataset;
 pub mod distortion;
@@ -20,6 +21,9 @@ pub mod plot;
 pub mod readers;
 pub mod report;
 
+pub use benchmark::{
+    MethodSummary, PooledError, benchmark_published_maps, methods_table, summary_series,
+};
 pub use curve::{Curve, linspace};
 pub use dataset::{Dataset, DatasetCheck, DatasetPaths, Pair, check_dataset, data_root};
 pub use distortion::{

@@ -110,7 +110,7 @@ impl Frame {
                 x1 = x1.max(t);
             }
         }
-        if !(x1 > x0) {
+        if x1.partial_cmp(&x0) != Some(std::cmp::Ordering::Greater) {
             (x0, x1) = (0.0, 1.0);
         }
         Self {
@@ -334,7 +334,9 @@ pub fn curves_png(series: &[Series], opts: &PlotOptions) -> Result<Vec<u8>> {
         let mut enc = png::Encoder::new(&mut buf, opts.width, opts.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let mut wr = enc.write_header().map_err(|e| EvalError::Png(e.to_string()))?;
+        let mut wr = enc
+            .write_header()
+            .map_err(|e| EvalError::Png(e.to_string()))?;
         let data: Vec<u8> = cv.px.iter().flatten().copied().collect();
         wr.write_image_data(&data)
             .map_err(|e| EvalError::Png(e.to_string()))?;
@@ -344,13 +346,21 @@ pub fn curves_png(series: &[Series], opts: &PlotOptions) -> Result<Vec<u8>> {
 }
 
 /// Writes [`curves_svg`] atomically.
-pub fn write_curves_svg(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+pub fn write_curves_svg(
+    path: impl AsRef<Path>,
+    series: &[Series],
+    opts: &PlotOptions,
+) -> Result<()> {
     atomic_write(path.as_ref(), curves_svg(series, opts).as_bytes())?;
     Ok(())
 }
 
 /// Writes [`curves_png`] atomically.
-pub fn write_curves_png(path: impl AsRef<Path>, series: &[Series], opts: &PlotOptions) -> Result<()> {
+pub fn write_curves_png(
+    path: impl AsRef<Path>,
+    series: &[Series],
+    opts: &PlotOptions,
+) -> Result<()> {
     atomic_write(path.as_ref(), &curves_png(series, opts)?)?;
     Ok(())
 }
@@ -388,10 +398,18 @@ impl Table {
     pub fn to_markdown(&self) -> String {
         let esc = |c: &String| c.replace('|', "\\|");
         let mut s = String::new();
-        let _ = writeln!(s, "| {} |", self.headers.iter().map(esc).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(
+            s,
+            "| {} |",
+            self.headers.iter().map(esc).collect::<Vec<_>>().join(" | ")
+        );
         let _ = writeln!(s, "|{}", " --- |".repeat(self.headers.len()));
         for r in &self.rows {
-            let _ = writeln!(s, "| {} |", r.iter().map(esc).collect::<Vec<_>>().join(" | "));
+            let _ = writeln!(
+                s,
+                "| {} |",
+                r.iter().map(esc).collect::<Vec<_>>().join(" | ")
+            );
         }
         s
     }
@@ -399,7 +417,13 @@ impl Table {
     /// CSV (RFC 4180 quoting).
     pub fn to_csv(&self) -> String {
         let mut s = String::new();
-        let line = |cells: &[String]| cells.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",");
+        let line = |cells: &[String]| {
+            cells
+                .iter()
+                .map(|c| csv_field(c))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
         let _ = writeln!(s, "{}", line(&self.headers));
         for r in &self.rows {
             let _ = writeln!(s, "{}", line(r));

@@ -191,7 +191,11 @@ pub fn parse_seg(text: &str, path: &Path, n_vertices: Option<usize>) -> Result<V
                         .map(|f| f as i64)
                 })
                 .ok_or_else(|| {
-                    EvalError::parse(path, line, format!("expected an integer label, found {tok:?}"))
+                    EvalError::parse(
+                        path,
+                        line,
+                        format!("expected an integer label, found {tok:?}"),
+                    )
                 })
         })
         .collect::<Result<_>>()?;

@@ -49,7 +49,14 @@ fn shifted_map_scores_the_shift() {
     }
     let vm = VertexMap::new(t, &m, &m).unwrap();
     let gt = GroundTruth::sparse(rows.clone(), rows.clone()).unwrap();
-    let e = geodesic_error(&m, &m, &MapPoints::from_vertex_map(&vm, &m).unwrap(), &gt, &opts()).unwrap();
+    let e = geodesic_error(
+        &m,
+        &m,
+        &MapPoints::from_vertex_map(&vm, &m).unwrap(),
+        &gt,
+        &opts(),
+    )
+    .unwrap();
     let want = 2.0 * h / area_sqrt;
     for (r, &x) in e.per_row.iter().enumerate() {
         assert!((x - want).abs() < 1e-9 * want, "row {r}: {x} vs {want}");
@@ -57,7 +64,16 @@ fn shifted_map_scores_the_shift() {
     assert!((e.mean - want).abs() < 1e-9);
     // The curve steps from 0 to 1 at the shift.
     for (t, f) in e.curve.thresholds.iter().zip(&e.curve.fractions) {
-        assert_eq!(*f, if *t >= want * (1.0 + 1e-9) { 1.0 } else if *t < want * (1.0 - 1e-9) { 0.0 } else { *f });
+        assert_eq!(
+            *f,
+            if *t >= want * (1.0 + 1e-9) {
+                1.0
+            } else if *t < want * (1.0 - 1e-9) {
+                0.0
+            } else {
+                *f
+            }
+        );
     }
     // A precise map shifted by 2.5 edges (midpoints of edges) scores 2.5 h.
     let mut pts: Vec<SurfacePoint> = PreciseMap::clone(&identity(&m).to_precise(&m)).points;
@@ -82,7 +98,9 @@ fn shifted_map_scores_the_shift() {
 
 #[test]
 fn grouped_fast_marching_matches_one_march_per_row() {
-    let m = grid(N, N, 1.0, 0.7).map_vertices(|p| [p[0], p[1], 0.3 * (4.0 * p[0]).sin() * p[1]]).unwrap();
+    let m = grid(N, N, 1.0, 0.7)
+        .map_vertices(|p| [p[0], p[1], 0.3 * (4.0 * p[0]).sin() * p[1]])
+        .unwrap();
     let nv = m.n_vertices() as u32;
     // Pseudo-random rows with repeated target vertices and a scrambled map.
     let src: Vec<u32> = (0..60u32).map(|k| (k * 37 + 5) % nv).collect();
@@ -121,10 +139,19 @@ fn symmetry_aware_error_takes_the_closer_ground_truth() {
     for i in 0..all.len() {
         assert!(ps[i] <= e.per_row[i]);
     }
-    assert!(e.sym_curve.as_ref().unwrap().fractions.iter().all(|&f| f == 1.0));
+    assert!(
+        e.sym_curve
+            .as_ref()
+            .unwrap()
+            .fractions
+            .iter()
+            .all(|&f| f == 1.0)
+    );
     // Serialized names are plain.
     let j = serde_json::to_value(&e).unwrap();
-    assert!(j["mean"].is_number() && j["sym_mean"].is_number() && j["curve"]["fractions"].is_array());
+    assert!(
+        j["mean"].is_number() && j["sym_mean"].is_number() && j["curve"]["fractions"].is_array()
+    );
 }
 
 #[test]
@@ -147,10 +174,14 @@ fn bad_inputs_are_errors() {
     let m = grid(4, 4, 1.0, 1.0);
     let mp = MapPoints::from_vertex_map(&identity(&m), &m).unwrap();
     let gt = GroundTruth::sparse(vec![0, 999], vec![0, 1]).unwrap();
-    let err = geodesic_error(&m, &m, &mp, &gt, &opts()).unwrap_err().to_string();
+    let err = geodesic_error(&m, &m, &mp, &gt, &opts())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("row 1") && err.contains("999"), "{err}");
     assert!(GroundTruth::sparse(vec![0], vec![0, 1]).is_err());
-    let short = MapPoints { points: vec![None; 3] };
+    let short = MapPoints {
+        points: vec![None; 3],
+    };
     assert!(conformal_distortion(&m, &m, &short, &DistortionOptions::default()).is_err());
     assert!(MapPoints::from_rows(&[Some(1000)], &m).is_err());
 }
@@ -174,7 +205,11 @@ fn brute_conformal(p: [[f64; 3]; 3], q: [[f64; 3]; 3]) -> f64 {
         let hh = (wv.iter().map(|x| x * x).sum::<f64>()).sqrt();
         let b = s / hh;
         let a = (c - b * pe2) / l1;
-        let img = [a * f1[0] + b * f2[0], a * f1[1] + b * f2[1], a * f1[2] + b * f2[2]];
+        let img = [
+            a * f1[0] + b * f2[0],
+            a * f1[1] + b * f2[1],
+            a * f1[2] + b * f2[2],
+        ];
         let l = (img.iter().map(|x| x * x).sum::<f64>()).sqrt();
         lo = lo.min(l);
         hi = hi.max(l);
@@ -202,9 +237,21 @@ fn distortion_of_similarity_and_stretch() {
     let o = DistortionOptions::default();
     // Similarity: rotation + uniform scale + translation.
     let (c, s) = (0.6f64, 0.8f64);
-    let sim = m.map_vertices(|p| [3.0 * (c * p[0] - s * p[2]) + 1.0, 3.0 * p[1] - 2.0, 3.0 * (s * p[0] + c * p[2])]).unwrap();
+    let sim = m
+        .map_vertices(|p| {
+            [
+                3.0 * (c * p[0] - s * p[2]) + 1.0,
+                3.0 * p[1] - 2.0,
+                3.0 * (s * p[0] + c * p[2]),
+            ]
+        })
+        .unwrap();
     let cd = conformal_distortion(&m, &sim, &id, &o).unwrap();
-    assert!(cd.per_element.iter().all(|&x| x.abs() < 1e-12), "{}", cd.mean);
+    assert!(
+        cd.per_element.iter().all(|&x| x.abs() < 1e-12),
+        "{}",
+        cd.mean
+    );
     let ad = area_distortion(&m, &sim, &id, &o).unwrap();
     assert!(ad.per_element.iter().all(|&x| x.abs() < 1e-12));
     assert!(ad.curve.fractions[1..].iter().all(|&f| f == 1.0));
@@ -217,7 +264,19 @@ fn distortion_of_similarity_and_stretch() {
     // Stretch only the right half (x > 0.5): left faces keep their area, right faces double.
     // Total areas: 0.75 vs 0.75 * 1.5, so |log| = log(3/2) on the left and log(4/3) on the
     // right, whose ratio-of-ratios is the factor 2 (log 2 apart).
-    let half = m.map_vertices(|p| [if p[0] > 0.5 { 0.5 + 2.0 * (p[0] - 0.5) } else { p[0] }, p[1], 0.0]).unwrap();
+    let half = m
+        .map_vertices(|p| {
+            [
+                if p[0] > 0.5 {
+                    0.5 + 2.0 * (p[0] - 0.5)
+                } else {
+                    p[0]
+                },
+                p[1],
+                0.0,
+            ]
+        })
+        .unwrap();
     let ad = area_distortion(&m, &half, &id, &o).unwrap();
     let cd = conformal_distortion(&m, &half, &id, &o).unwrap();
     for (f, t) in m.faces().iter().enumerate() {
@@ -235,7 +294,11 @@ fn distortion_of_similarity_and_stretch() {
     // mesh of half the size in y).
     let st2 = m.map_vertices(|p| [2.0 * p[0], 0.5 * p[1], 0.0]).unwrap();
     let cd2 = conformal_distortion(&m, &st2, &id, &o).unwrap();
-    assert!(cd2.per_element.iter().all(|&x| (x - (4.0 + 0.25 - 2.0)).abs() < 1e-12));
+    assert!(
+        cd2.per_element
+            .iter()
+            .all(|&x| (x - (4.0 + 0.25 - 2.0)).abs() < 1e-12)
+    );
     // A collapsed image: every face degenerate.
     let all0 = MapPoints::from_rows(&vec![Some(0); m.n_vertices()], &m).unwrap();
     let cd = conformal_distortion(&m, &m, &all0, &o).unwrap();
@@ -250,12 +313,28 @@ fn area_distortion_log_two_with_equal_total_areas() {
     // Source: two unit squares side by side; target: the left square squeezed to half width and
     // the right one stretched to 1.5 (same total area 2). Right faces: 1.5 / 1, left: 0.5 / 1.
     let m = grid(8, 4, 2.0, 1.0);
-    let t = m.map_vertices(|p| [if p[0] <= 1.0 { 0.5 * p[0] } else { 0.5 + 1.5 * (p[0] - 1.0) }, p[1], 0.0]).unwrap();
+    let t = m
+        .map_vertices(|p| {
+            [
+                if p[0] <= 1.0 {
+                    0.5 * p[0]
+                } else {
+                    0.5 + 1.5 * (p[0] - 1.0)
+                },
+                p[1],
+                0.0,
+            ]
+        })
+        .unwrap();
     assert!((t.total_area() - 2.0).abs() < 1e-12);
     let id = MapPoints::from_vertex_map(&identity(&m), &m).unwrap();
     let ad = area_distortion(&m, &t, &id, &DistortionOptions::default()).unwrap();
     for (f, tri) in m.faces().iter().enumerate() {
-        let cx: f64 = tri.iter().map(|&v| m.vertices()[v as usize][0]).sum::<f64>() / 3.0;
+        let cx: f64 = tri
+            .iter()
+            .map(|&v| m.vertices()[v as usize][0])
+            .sum::<f64>()
+            / 3.0;
         let want = if cx < 1.0 { 2f64.ln() } else { 1.5f64.ln() };
         assert!((ad.per_element[f] - want).abs() < 1e-12, "face {f}");
     }
@@ -272,10 +351,14 @@ fn coverage_counts_touched_faces() {
     let h2 = (1.0f64 / 6.0).powi(2);
     assert!((coverage(&m, &m, &one).unwrap() - 6.0 * 0.5 * h2).abs() < 1e-12);
     // Everything inside face 5: that face only. On an interior edge: its two faces.
-    let inside = MapPoints { points: vec![Some(SurfacePoint::new(5, [0.2, 0.3, 0.5])); m.n_vertices()] };
+    let inside = MapPoints {
+        points: vec![Some(SurfacePoint::new(5, [0.2, 0.3, 0.5])); m.n_vertices()],
+    };
     assert!((coverage(&m, &m, &inside).unwrap() - 0.5 * h2).abs() < 1e-12);
     let e = edge_point(&m, vid(6, 2, 2), vid(6, 3, 3), 0.5);
-    let on_edge = MapPoints { points: vec![Some(e); m.n_vertices()] };
+    let on_edge = MapPoints {
+        points: vec![Some(e); m.n_vertices()],
+    };
     assert!((coverage(&m, &m, &on_edge).unwrap() - h2).abs() < 1e-12);
 }
 
@@ -295,7 +378,10 @@ fn reversibility_of_round_trips() {
     let (mut s2, mut w) = (0.0, 0.0);
     for (i, p) in m.vertices().iter().enumerate() {
         let d = (2.0 * p[0] - 1.0).abs();
-        assert!((r.per_vertex.per_element[i] - d).abs() < 1e-12, "vertex {i}");
+        assert!(
+            (r.per_vertex.per_element[i] - d).abs() < 1e-12,
+            "vertex {i}"
+        );
         s2 += a[i] * d * d;
         w += a[i];
     }
@@ -306,41 +392,78 @@ fn reversibility_of_round_trips() {
 fn segmentation_and_symmetry_compatibility() {
     let n = 8;
     let m = grid(n, n, 1.0, 1.0);
-    let labels: Vec<i64> = m.vertices().iter().map(|p| if p[0] < 0.5 { 1 } else { 2 }).collect();
+    let labels: Vec<i64> = m
+        .vertices()
+        .iter()
+        .map(|p| if p[0] < 0.5 { 1 } else { 2 })
+        .collect();
     let id = MapPoints::from_vertex_map(&identity(&m), &m).unwrap();
-    assert!((segmentation_compatibility(&m, &m, &id, &labels, &labels).unwrap() - 1.0).abs() < 1e-12);
+    assert!(
+        (segmentation_compatibility(&m, &m, &id, &labels, &labels).unwrap() - 1.0).abs() < 1e-12
+    );
     // The mirror swaps the halves: only the middle column (x = 0.5) keeps its label.
     let mir = mirror(n, n);
     let mp = MapPoints::from_vertex_map(&mir, &m).unwrap();
     let a = m.vertex_dual_areas();
-    let mid: f64 = (0..m.n_vertices()).filter(|&v| v % (n + 1) == n / 2).map(|v| a[v]).sum();
+    let mid: f64 = (0..m.n_vertices())
+        .filter(|&v| v % (n + 1) == n / 2)
+        .map(|v| a[v])
+        .sum();
     let got = segmentation_compatibility(&m, &m, &mp, &labels, &labels).unwrap();
     assert!((got - mid / a.iter().sum::<f64>()).abs() < 1e-12, "{got}");
     assert!(segmentation_compatibility(&m, &m, &mp, &labels[..3], &labels).is_err());
     // Symmetries S1 = S2 = mirror commute with the identity and the mirror...
     let o = GeodesicErrorOptions::default();
-    assert_eq!(symmetry_compatibility(&m, &m, &id, &mir, &mir, &o).unwrap().mean, 0.0);
-    assert_eq!(symmetry_compatibility(&m, &m, &mp, &mir, &mir, &o).unwrap().mean, 0.0);
+    assert_eq!(
+        symmetry_compatibility(&m, &m, &id, &mir, &mir, &o)
+            .unwrap()
+            .mean,
+        0.0
+    );
+    assert_eq!(
+        symmetry_compatibility(&m, &m, &mp, &mir, &mir, &o)
+            .unwrap()
+            .mean,
+        0.0
+    );
     // ...but not with a shift by two columns (clamped at the border): 4 columns apart inside.
     let shift = VertexMap {
-        targets: (0..m.n_vertices()).map(|v| vid(n, (v % (n + 1) + 2).min(n), v / (n + 1))).collect(),
+        targets: (0..m.n_vertices())
+            .map(|v| vid(n, (v % (n + 1) + 2).min(n), v / (n + 1)))
+            .collect(),
     };
-    let sc = symmetry_compatibility(&m, &m, &MapPoints::from_vertex_map(&shift, &m).unwrap(), &mir, &mir, &o).unwrap();
+    let sc = symmetry_compatibility(
+        &m,
+        &m,
+        &MapPoints::from_vertex_map(&shift, &m).unwrap(),
+        &mir,
+        &mir,
+        &o,
+    )
+    .unwrap();
     let h = 1.0 / n as f64;
     for v in 0..m.n_vertices() {
         let i = v % (n + 1);
         if (2..=n - 2).contains(&i) {
-            assert!((sc.per_vertex[v] - 4.0 * h).abs() < 1e-9, "vertex {v}: {}", sc.per_vertex[v]);
+            assert!(
+                (sc.per_vertex[v] - 4.0 * h).abs() < 1e-9,
+                "vertex {v}: {}",
+                sc.per_vertex[v]
+            );
         }
     }
 }
 
 #[test]
 fn mean_curvature_error_is_zero_for_isometries_and_scale_invariant() {
-    let m = grid(10, 10, 1.0, 1.0).map_vertices(|p| [p[0], p[1], 0.2 * (3.0 * p[0]).sin() * (2.0 * p[1]).cos()]).unwrap();
+    let m = grid(10, 10, 1.0, 1.0)
+        .map_vertices(|p| [p[0], p[1], 0.2 * (3.0 * p[0]).sin() * (2.0 * p[1]).cos()])
+        .unwrap();
     let id = MapPoints::from_vertex_map(&identity(&m), &m).unwrap();
     assert!(mean_curvature_error(&m, &m, &id).unwrap() < 1e-12);
-    let big = m.map_vertices(|p| [5.0 * p[1] + 1.0, -5.0 * p[0], 5.0 * p[2]]).unwrap();
+    let big = m
+        .map_vertices(|p| [5.0 * p[1] + 1.0, -5.0 * p[0], 5.0 * p[2]])
+        .unwrap();
     assert!(mean_curvature_error(&m, &big, &id).unwrap() < 1e-9);
     let flat = grid(10, 10, 1.0, 1.0);
     let e = mean_curvature_error(&m, &flat, &id).unwrap();
@@ -363,7 +486,9 @@ fn report_serializes_with_plain_names() {
     let m = grid(n, n, 1.0, 1.0);
     let st = m.map_vertices(|p| [2.0 * p[0], p[1], 0.0]).unwrap();
     let id = MapPoints::from_vertex_map(&identity(&m), &m).unwrap();
-    let gt = GroundTruth::dense(&identity(&m)).with_symmetric(mirror(n, n).targets).unwrap();
+    let gt = GroundTruth::dense(&identity(&m))
+        .with_symmetric(mirror(n, n).targets)
+        .unwrap();
     let labels = vec![0i64; m.n_vertices()];
     let inputs = EvalInputs {
         ground_truth: Some(&gt),
@@ -375,7 +500,13 @@ fn report_serializes_with_plain_names() {
     let j = serde_json::to_value(&r).unwrap();
     assert_eq!(j["geodesic_error"]["mean"], 0.0);
     assert_eq!(j["geodesic_error"]["sym_mean"], 0.0);
-    assert!(j["geodesic_error"]["curve"]["thresholds"].as_array().unwrap().len() == 101);
+    assert!(
+        j["geodesic_error"]["curve"]["thresholds"]
+            .as_array()
+            .unwrap()
+            .len()
+            == 101
+    );
     assert!((j["conformal_distortion"]["mean"].as_f64().unwrap() - 0.5).abs() < 1e-12);
     assert!(j["area_distortion"]["mean"].as_f64().unwrap().abs() < 1e-12);
     assert!((j["coverage"].as_f64().unwrap() - 1.0).abs() < 1e-12);
@@ -384,5 +515,11 @@ fn report_serializes_with_plain_names() {
     assert!(j["symmetry_compatibility"].is_null());
     let t = summary_table(&[("id".into(), &r)]);
     let md = t.to_markdown();
-    assert!(md.lines().nth(2).unwrap().starts_with("| id | 0.0000 | 0.0000 | 0.5000 |"), "{md}");
+    assert!(
+        md.lines()
+            .nth(2)
+            .unwrap()
+            .starts_with("| id | 0.0000 | 0.0000 | 0.5000 |"),
+        "{md}"
+    );
 }

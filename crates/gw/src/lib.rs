@@ -25,3 +25,14 @@ pub use gw::{
 };
 pub mod grid;
 pub use grid::{GridOptions, distorted_grid_points, grid_metric};
+pub mod features;
+pub mod shapes;
+pub use features::{shape_features, standardize_features, vertex_conformal_factor};
+pub use shapes::{
+    SampledShape, SamplingOptions, knn_geodesic_distances, mesh_vertex_shape, point_cloud_shape,
+    sample_shape,
+};
+pub mod layer;
+pub mod siamese;
+pub use layer::{LayerInput, LayerOptions, LayerOutput, MetricAlignmentLayer, WarmState};
+pub use siamese::{SiameseHistory, SiameseOptions, hinge_loss, siamese_loss, train_siamese};

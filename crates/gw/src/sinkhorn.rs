@@ -33,6 +33,37 @@ pub(crate) fn min_len(entries: usize, items: usize) -> usize {
     if entries >= PAR_WORK { 1 } else { items.max(1) }
 }
 
+/// exp(x) flushed to 0 below e^-700 (no subnormal kernel entries, which would slow every later
+/// sweep; the dropped mass is < 1e-304 per entry), branch-free so loops over it vectorize:
+/// x = k ln2 + r with |r| ≤ ln2/2, degree-12 Taylor polynomial (truncation < 2e-16 relative),
+/// 2^k assembled from its exponent bits. Saturates at e^709.
+#[inline]
+pub(crate) fn exp_flush(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: round-to-nearest trick
+    let xc = x.clamp(-708.0, 709.0);
+    let kf = (xc * LOG2E + SHIFTER) - SHIFTER;
+    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
+    let mut p = 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    let scale = f64::from_bits(((kf as i64 + 1023) as u64) << 52);
+    let v = p * scale;
+    if x < -700.0 { 0.0 } else { v }
+}
+
 /// Dot product with four independent accumulators (vectorizable, order fixed).
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -272,8 +303,10 @@ impl SinkhornWorkspace {
     }
 }
 
-/// Log-domain sweep: column update of g, then row update of f (so rows are exact afterwards),
-/// then rebuilds K̃ = exp(Z + f ⊕ g) and resets the plain scalings to 1.
+/// Log-domain sweep: exact column update of g (log-sum-exp) while forming
+/// K̃ = exp(Z + f ⊕ g) with one exponential per entry, then a row update of f (plain-domain
+/// row sums when they are representable, a per-row log-sum-exp otherwise), so that rows are
+/// exact afterwards. Resets the plain scalings to 1.
 fn rebuild(
     z: &ColMat,
     ln_mu0: &[f64],
@@ -287,70 +320,119 @@ fn rebuild(
     let nch = ncols.div_ceil(CHUNK);
     let ml_cols = min_len(n0 * ncols, ncols);
     let ml_ch = min_len(n0 * ncols, nch);
-    // g_k = -lse_i(Z_ik + f_i + ln mu0_i)
+    let mu0: Vec<f64> = ln_mu0.iter().map(|x| x.exp()).collect();
+    // Columns: m_k = max_i (Z_ik + f_i + ln mu0_i), E_ik = exp(Z_ik + f_i − m_k),
+    // s_k = Σ_i E_ik mu0_i, g_k = −(m_k + ln s_k), K̃_ik = E_ik / s_k.
     {
         let fr: &[f64] = f;
-        g.par_iter_mut().with_min_len(ml_cols).enumerate().for_each(|(k, gk)| {
-            let col = z.col(k);
-            let mut m = f64::NEG_INFINITY;
-            for i in 0..n0 {
-                m = m.max(col[i] + fr[i] + ln_mu0[i]);
-            }
-            let mut s = 0.0;
-            for i in 0..n0 {
-                s += (col[i] + fr[i] + ln_mu0[i] - m).exp();
-            }
-            *gk = -(m + s.ln());
-        });
+        ws.kt
+            .par_cols_mut()
+            .zip(g.par_iter_mut())
+            .with_min_len(ml_cols)
+            .enumerate()
+            .for_each(|(k, (out, gk))| {
+                let col = z.col(k);
+                let mut m = f64::NEG_INFINITY;
+                for i in 0..n0 {
+                    m = m.max(col[i] + fr[i] + ln_mu0[i]);
+                }
+                for i in 0..n0 {
+                    out[i] = exp_flush(col[i] + fr[i] - m);
+                }
+                let s = dot(out, &mu0);
+                let inv = 1.0 / s;
+                out.iter_mut().for_each(|x| *x *= inv);
+                *gk = -(m + s.ln());
+            });
     }
-    // f_i = -lse_k(Z_ik + g_k + ln mu_k): online log-sum-exp per row, chunked over columns.
-    let gr: &[f64] = g;
+    // Rows: r_i = Σ_k K̃_ik mu_k.
+    let mu: Vec<f64> = ln_mu.iter().map(|x| x.exp()).collect();
+    let kt = &ws.kt;
     ws.partial
         .par_chunks_mut(n0.max(1))
-        .zip(ws.partial2.par_chunks_mut(n0.max(1)))
         .with_min_len(ml_ch)
         .enumerate()
-        .for_each(|(c, (pm, ps))| {
-            pm.fill(f64::NEG_INFINITY);
-            ps.fill(0.0);
-            let k1 = ((c + 1) * CHUNK).min(ncols);
-            for k in c * CHUNK..k1 {
-                let col = z.col(k);
-                let ck = gr[k] + ln_mu[k];
+        .for_each(|(c, pr)| {
+            pr.fill(0.0);
+            for k in c * CHUNK..((c + 1) * CHUNK).min(ncols) {
+                let col = kt.col(k);
                 for i in 0..n0 {
-                    let x = col[i] + ck;
-                    if x > pm[i] {
-                        ps[i] = ps[i] * (pm[i] - x).exp() + 1.0;
-                        pm[i] = x;
-                    } else {
-                        ps[i] += (x - pm[i]).exp();
-                    }
+                    pr[i] += col[i] * mu[k];
                 }
             }
         });
-    let (pmax, psum) = (&ws.partial, &ws.partial2);
-    f.par_iter_mut().with_min_len(min_len(n0 * ncols, n0)).enumerate().for_each(|(i, fi)| {
-        let mut m = f64::NEG_INFINITY;
-        for c in 0..nch {
-            m = m.max(pmax[c * n0 + i]);
+    ws.r.copy_from_slice(&ws.partial[..n0]);
+    for c in 1..nch {
+        for (r, x) in ws.r.iter_mut().zip(&ws.partial[c * n0..(c + 1) * n0]) {
+            *r += x;
         }
-        let mut s = 0.0;
-        for c in 0..nch {
-            let pm = pmax[c * n0 + i];
-            if pm > f64::NEG_INFINITY {
-                s += psum[c * n0 + i] * (pm - m).exp();
+    }
+    if ws.r.iter().all(|r| *r > 1e-200 && r.is_finite()) {
+        let inv: Vec<f64> = ws.r.iter().map(|r| 1.0 / r).collect();
+        for (fi, r) in f.iter_mut().zip(&ws.r) {
+            *fi -= r.ln();
+        }
+        ws.kt.par_cols_mut().with_min_len(ml_cols).for_each(|col| {
+            for i in 0..n0 {
+                col[i] *= inv[i];
             }
-        }
-        *fi = -(m + s.ln());
-    });
-    let fr: &[f64] = f;
-    ws.kt.par_cols_mut().with_min_len(ml_cols).enumerate().for_each(|(k, out)| {
-        let col = z.col(k);
-        let gk = gr[k];
-        for i in 0..n0 {
-            out[i] = (col[i] + fr[i] + gk).exp();
-        }
-    });
+        });
+    } else {
+        // Some row underflowed entirely: exact log-domain row update, then rebuild K̃.
+        let gr: &[f64] = g;
+        ws.partial
+            .par_chunks_mut(n0.max(1))
+            .zip(ws.partial2.par_chunks_mut(n0.max(1)))
+            .with_min_len(ml_ch)
+            .enumerate()
+            .for_each(|(c, (pm, ps))| {
+                pm.fill(f64::NEG_INFINITY);
+                ps.fill(0.0);
+                for k in c * CHUNK..((c + 1) * CHUNK).min(ncols) {
+                    let col = z.col(k);
+                    let ck = gr[k] + ln_mu[k];
+                    for i in 0..n0 {
+                        let x = col[i] + ck;
+                        if x > pm[i] {
+                            ps[i] = ps[i] * exp_flush(pm[i] - x) + 1.0;
+                            pm[i] = x;
+                        } else {
+                            ps[i] += exp_flush(x - pm[i]);
+                        }
+                    }
+                }
+            });
+        let (pmax, psum) = (&ws.partial, &ws.partial2);
+        f.par_iter_mut()
+            .with_min_len(min_len(n0 * ncols, n0))
+            .enumerate()
+            .for_each(|(i, fi)| {
+                let mut m = f64::NEG_INFINITY;
+                for c in 0..nch {
+                    m = m.max(pmax[c * n0 + i]);
+                }
+                let mut s = 0.0;
+                for c in 0..nch {
+                    let pm = pmax[c * n0 + i];
+                    if pm > f64::NEG_INFINITY {
+                        s += psum[c * n0 + i] * (pm - m).exp();
+                    }
+                }
+                *fi = -(m + s.ln());
+            });
+        let fr: &[f64] = f;
+        ws.kt
+            .par_cols_mut()
+            .with_min_len(ml_cols)
+            .enumerate()
+            .for_each(|(k, out)| {
+                let col = z.col(k);
+                let gk = gr[k];
+                for i in 0..n0 {
+                    out[i] = exp_flush(col[i] + fr[i] + gk);
+                }
+            });
+    }
     ws.u.fill(1.0);
     ws.zs.fill(1.0);
 }
@@ -388,7 +470,8 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
                 let zk = if omega == 1.0 {
                     1.0 / t
                 } else {
-                    zs[k].powf(1.0 - omega) * t.powf(-omega)
+                    // z^{1−ω} t^{−ω} = (1/t) (z t)^{1−ω}
+                    exp_flush((1.0 - omega) * (zs[k] * t).ln()) / t
                 };
                 *znk = zk;
                 let s = zk * mu[k];
@@ -424,7 +507,7 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
         ws.u[i] = if omega == 1.0 {
             1.0 / ws.r[i]
         } else {
-            ws.u[i].powf(1.0 - omega) * ws.r[i].powf(-omega)
+            exp_flush((1.0 - omega) * (ws.u[i] * ws.r[i]).ln()) / ws.r[i]
         };
     }
     Some(err)
@@ -621,4 +704,24 @@ pub fn sinkhorn_projection_plain(
         log_w: w.iter().map(|x| x.ln()).collect(),
         info,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_flush_matches_std_exp() {
+        let mut worst = 0.0f64;
+        let mut x = -699.9;
+        while x < 709.0 {
+            let (a, b) = (exp_flush(x), x.exp());
+            worst = worst.max((a - b).abs() / b);
+            x += 0.0173;
+        }
+        assert!(worst < 4e-16, "worst relative error {worst}");
+        assert_eq!(exp_flush(-701.0), 0.0);
+        assert_eq!(exp_flush(f64::NEG_INFINITY), 0.0);
+        assert_eq!(exp_flush(0.0), 1.0);
+    }
 }

@@ -60,6 +60,9 @@ pub enum MeshError {
     /// A map does not fit the meshes it is used with.
     #[error("invalid map: {0}")]
     Map(String),
+    /// An argument is outside its valid range (a source index, a parameter).
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
     /// A numerical step (factorization, solve) failed.
     #[error("numerical failure: {0}")]
     Numerical(String),

@@ -344,6 +344,31 @@ pub fn sphere_pair(subdivisions: u32, n_lat: usize, n_lon: usize) -> FixturePair
     }
 }
 
+/// Isometric pair with different tessellations (the same ellipsoid twice): source =
+/// icosphere(`subdivisions`) scaled by `axes`, target = UV sphere (`n_lat` × `n_lon`) scaled by
+/// `axes`. Ground truth by radial location on the unit spheres (exact, since the scaling is
+/// linear). Used for tessellation-invariance checks (thesis Fig. 2.11).
+pub fn ellipsoid_pair(subdivisions: u32, n_lat: usize, n_lon: usize, axes: [f64; 3]) -> FixturePair {
+    let ico = icosphere(subdivisions);
+    let uv = uv_sphere(n_lat, n_lon);
+    let scale = |m: &TriMesh| {
+        TriMesh::from_parts(
+            m.vertices()
+                .iter()
+                .map(|p| [p[0] * axes[0], p[1] * axes[1], p[2] * axes[2]])
+                .collect(),
+            m.faces().to_vec(),
+        )
+    };
+    let points = ico.vertices().iter().map(|&x| radial_locate(&uv, x)).collect();
+    FixturePair {
+        name: "ellipsoid_retess",
+        source: scale(&ico),
+        target: scale(&uv),
+        ground_truth: PreciseMap { points },
+    }
+}
+
 /// The analytic deformation of the flat disk used by [`disk_pair`]: anisotropic stretch and a
 /// bend, (u, v) ↦ (1.6 u, v, 0.5 (u² − 0.5 v²) + 0.2 v).
 pub fn disk_bend_map(u: f64, v: f64) -> [f64; 3] {

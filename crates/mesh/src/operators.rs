@@ -179,3 +179,53 @@ pub fn spmv(m: &SparseMat, x: &[f64]) -> Vec<f64> {
     }
     y
 }
+
+/// Conversions to and from `sprs::CsMat` (feature `sprs`), for code that holds sprs matrices.
+#[cfg(feature = "sprs")]
+pub mod sprs_interop {
+    use super::SparseMat;
+    use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+
+    /// Converts to a CSC `sprs::CsMat` (same entries, sorted indices).
+    pub fn to_sprs(m: &SparseMat) -> sprs::CsMat<f64> {
+        let r = m.as_ref();
+        let mut indptr = Vec::with_capacity(r.ncols() + 1);
+        let mut indices = Vec::with_capacity(r.compute_nnz());
+        let mut data = Vec::with_capacity(r.compute_nnz());
+        indptr.push(0);
+        for c in 0..r.ncols() {
+            let mut col: Vec<(usize, f64)> = r
+                .row_idx_of_col_raw(c)
+                .iter()
+                .copied()
+                .zip(r.val_of_col(c).iter().copied())
+                .collect();
+            col.sort_by_key(|x| x.0);
+            for (i, v) in col {
+                indices.push(i);
+                data.push(v);
+            }
+            indptr.push(indices.len());
+        }
+        sprs::CsMat::new_csc((r.nrows(), r.ncols()), indptr, indices, data)
+    }
+
+    /// Converts any `sprs::CsMat` (CSR or CSC) to our faer matrix.
+    pub fn from_sprs(m: &sprs::CsMat<f64>) -> SparseMat {
+        let csc = m.to_csc();
+        let (indptr, indices, data) = (csc.indptr(), csc.indices(), csc.data());
+        let col_ptr: Vec<usize> = indptr.as_slice().map(|s| s.to_vec()).unwrap_or_else(|| {
+            (0..=csc.cols()).map(|c| indptr.index(c)).collect()
+        });
+        let base = col_ptr[0];
+        let col_ptr: Vec<usize> = col_ptr.iter().map(|&p| p - base).collect();
+        let sym = SymbolicSparseColMat::new_checked(
+            csc.rows(),
+            csc.cols(),
+            col_ptr,
+            None,
+            indices.to_vec(),
+        );
+        SparseColMat::new(sym, data.to_vec())
+    }
+}

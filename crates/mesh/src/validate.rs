@@ -265,13 +265,14 @@ impl ValidationReport {
             .problems()
             .into_iter()
             .filter(|(name, _)| {
-                !(opts.repair
-                    && matches!(
-                        *name,
-                        "unreferenced vertices" | "duplicate faces" | "non-manifold vertices"
-                    ))
-                    && !(opts.allow_inconsistent_orientation
-                        && *name == "inconsistently oriented edges")
+                let repairable = matches!(
+                    *name,
+                    "unreferenced vertices" | "duplicate faces" | "non-manifold vertices"
+                );
+                let allowed = opts.allow_inconsistent_orientation
+                    && *name == "inconsistently oriented edges";
+                let fixed = opts.repair && repairable;
+                !(fixed || allowed)
             })
             .collect();
         if !opts.allow_multiple_components && self.n_components > 1 {

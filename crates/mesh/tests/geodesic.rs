@@ -4,10 +4,12 @@
 use std::collections::HashMap;
 
 use noniso_mesh::geodesic::{
-    DijkstraGraph, FastMarching, FrontModel, GeodesicMethod, HeatOptions, HeatSolver,
+    DijkstraGraph, FastMarching, FrontModel, GeodesicMethod, HeatBoundary, HeatOptions, HeatSolver,
     dijkstra_distances, distance_at_point, distance_matrix, fast_marching_distances,
 };
 use noniso_mesh::{SurfacePoint, TriMesh};
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
 
 // ---------------------------------------------------------------------------------------------
 // Private mesh generators.
@@ -366,6 +368,28 @@ fn heat_sphere_and_plane_within_a_few_percent() {
 }
 
 #[test]
+fn heat_averaged_boundary_condition_beats_neumann_near_the_boundary() {
+    let g = grid(50, 0.0, 0.2);
+    let r0 = 3.0 * g.mean_edge_length();
+    let mut worst = [0.0f64; 2];
+    for target in [[0.5, 0.08], [0.1, 0.1], [0.5, 0.5], [0.0, 0.3], [0.9, 0.6]] {
+        let src = closest_vertex(&g, [target[0], target[1], 0.0]);
+        let truth = plane_truth(&g, g.vertices()[src as usize]);
+        for (k, b) in [HeatBoundary::Neumann, HeatBoundary::Averaged]
+            .into_iter()
+            .enumerate()
+        {
+            let hs = HeatSolver::new(&g, &HeatOptions::default().boundary(b)).unwrap();
+            let (max, mean, _) = rel_errors(&hs.distances(&[src]), &truth, r0);
+            println!("heat grid, source at {target:?}, {b:?}: max {max:.4} mean {mean:.5}");
+            worst[k] = worst[k].max(max);
+        }
+    }
+    assert!(worst[1] < worst[0]);
+    assert!(worst[1] < 0.11);
+}
+
+#[test]
 fn heat_rejects_bad_options_and_handles_components() {
     let m = icosphere(2);
     assert!(HeatSolver::new(&m, &HeatOptions::with_t_coef(0.0)).is_err());
@@ -418,12 +442,22 @@ fn dijkstra_is_an_upper_bound_of_the_true_distance() {
             "Dijkstra should overestimate somewhere on a sphere"
         );
     }
+    // Random sources on a sheared, jittered grid: Dijkstra ≥ Euclidean truth ≥ FMM − O(h²),
+    // and FMM (which includes the edge updates) never exceeds Dijkstra.
     let g = grid(30, 0.4, 0.3);
-    for src in [0u32, 400] {
+    let fm = FastMarching::new(&g);
+    let mut rng = SmallRng::seed_from_u64(5);
+    for _ in 0..20 {
+        let src = rng.random_range(0..g.n_vertices() as u32);
         let d = dijkstra_distances(&g, &[src]);
+        let f = fm.distances_from_vertices(&[src]);
         let truth = plane_truth(&g, g.vertices()[src as usize]);
-        for (x, t) in d.iter().zip(&truth) {
-            assert!(*x >= t - 1e-12);
+        for i in 0..g.n_vertices() {
+            assert!(
+                d[i] >= truth[i] - 1e-12,
+                "Dijkstra below the Euclidean distance"
+            );
+            assert!(f[i] <= d[i] + 1e-12, "FMM above Dijkstra");
         }
     }
 }

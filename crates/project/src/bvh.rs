@@ -237,7 +237,12 @@ impl Builder<'_> {
         keys.clear();
         for i in lo..hi {
             let id = self.order[i];
-            let key: f64 = self.center_of(id).iter().zip(&dir).map(|(a, b)| a * b).sum();
+            let key: f64 = self
+                .center_of(id)
+                .iter()
+                .zip(&dir)
+                .map(|(a, b)| a * b)
+                .sum();
             keys.push((key, id));
         }
         let mid = (hi - lo) / 2;
@@ -302,7 +307,9 @@ mod tests {
         let k = 7;
         let n = 500;
         let coords: Vec<f64> = (0..n * k).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let prims: Vec<u32> = (0..300 * 3).map(|_| rng.random_range(0..n as u32)).collect();
+        let prims: Vec<u32> = (0..300 * 3)
+            .map(|_| rng.random_range(0..n as u32))
+            .collect();
         let t = BallTree::build(k, &coords, &prims, 3, (0..300).collect(), 4);
         let mut seen = vec![0; 300];
         // Walk the tree, checking containment of every corner in every ancestor sphere.

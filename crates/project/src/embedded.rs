@@ -73,7 +73,11 @@ impl EmbeddedMesh {
 
     /// Builds the embedding of a 3-D mesh by its own vertex positions (k = 3).
     pub fn from_trimesh(mesh: &noniso_mesh::TriMesh) -> Result<Self> {
-        let coords = mesh.vertices().iter().flat_map(|v| v.iter().copied()).collect();
+        let coords = mesh
+            .vertices()
+            .iter()
+            .flat_map(|v| v.iter().copied())
+            .collect();
         Self::new(mesh.faces(), coords, 3)
     }
 

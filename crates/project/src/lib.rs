@@ -14,6 +14,7 @@
 //! ```
 
 mod bvh;
+pub mod dense;
 pub mod embedded;
 pub mod error;
 pub mod nearest;
@@ -25,5 +26,6 @@ pub use error::{ProjectError, Result};
 pub use nearest::NearestMethod;
 pub use point_triangle::project_point_triangle;
 pub use projector::{
-    NearestVertices, ProjectOptions, Projection, ProjectionStats, Projector, exhaustive_project,
+    FaceMethod, NearestVertices, ProjectOptions, Projection, ProjectionStats, Projector,
+    exhaustive_project,
 };

@@ -95,7 +95,12 @@ impl VertexSearch {
     }
 
     /// Exact nearest vertex of `p` (internal units) by the tree.
-    pub fn tree_query(&self, mesh: &EmbeddedMesh, p: &[f64], stack: &mut Vec<(f64, u32)>) -> NearestHit {
+    pub fn tree_query(
+        &self,
+        mesh: &EmbeddedMesh,
+        p: &[f64],
+        stack: &mut Vec<(f64, u32)>,
+    ) -> NearestHit {
         let t = &self.tree;
         let mut best = (f64::INFINITY, u32::MAX);
         let mut examined = 0u32;
@@ -118,7 +123,10 @@ impl VertexSearch {
             } else {
                 let (l, r) = (i + 1, nd.right);
                 nodes += 2;
-                let (bl, br) = (t.lower_bound_sq(l as usize, p), t.lower_bound_sq(r as usize, p));
+                let (bl, br) = (
+                    t.lower_bound_sq(l as usize, p),
+                    t.lower_bound_sq(r as usize, p),
+                );
                 // Push the farther child first so the nearer one is explored first.
                 if bl <= br {
                     stack.push((br, r));
@@ -144,7 +152,10 @@ impl VertexSearch {
         let nq = q.len() / k;
         let mat = self.compact.as_deref().unwrap_or(&mesh.coords);
         let nv = self.ids.len();
-        let qn: Vec<f64> = q.chunks_exact(k).map(|r| r.iter().map(|x| x * x).sum()).collect();
+        let qn: Vec<f64> = q
+            .chunks_exact(k)
+            .map(|r| r.iter().map(|x| x * x).sum())
+            .collect();
         // Rounding bound of ‖v‖² − 2 v·q (generous: covers k up to thousands).
         let tol: Vec<f64> = qn
             .iter()
@@ -160,7 +171,14 @@ impl VertexSearch {
             let nb = v1 - v0;
             let vm = MatRef::from_row_major_slice(&mat[v0 * k..v1 * k], nb, k);
             let mut gm = MatMut::from_row_major_slice_mut(&mut g[..nq * nb], nq, nb);
-            faer::linalg::matmul::matmul(&mut gm, Accum::Replace, qm, vm.transpose(), 1.0, Par::Seq);
+            faer::linalg::matmul::matmul(
+                &mut gm,
+                Accum::Replace,
+                qm,
+                vm.transpose(),
+                1.0,
+                Par::Seq,
+            );
             for i in 0..nq {
                 let row = &g[i * nb..(i + 1) * nb];
                 let (m, c) = (&mut run_min[i], &mut cands[i]);
@@ -223,18 +241,19 @@ pub(crate) fn nearest_all(
         let p = mesh.load_query(q, buf);
         vs.tree_query(mesh, p, stack)
     };
-    let mut head: Vec<NearestHit> = Vec::new();
     let method = match method {
         NearestMethod::Auto => {
+            // Tree on a sample spread over the queries (their order is often spatially
+            // coherent), compared with the cost model of the brute force.
             let s = n.min(AUTO_SAMPLE);
+            let stride = (n / s.max(1)).max(1);
             let (mut buf, mut stack) = (Vec::new(), Vec::new());
-            head = queries[..s * k]
-                .chunks_exact(k)
-                .map(|q| tree_one(q, &mut buf, &mut stack))
-                .collect();
-            let work = head
-                .iter()
-                .map(|h| h.examined as f64 + 3.0 * h.nodes as f64)
+            let work = (0..s)
+                .map(|j| {
+                    let q = &queries[j * stride * k..(j * stride + 1) * k];
+                    let h = tree_one(q, &mut buf, &mut stack);
+                    h.examined as f64 + 3.0 * h.nodes as f64
+                })
                 .sum::<f64>()
                 / s.max(1) as f64;
             if work > vs.ids.len() as f64 / AUTO_GEMM_GAIN {
@@ -245,7 +264,7 @@ pub(crate) fn nearest_all(
         }
         m => m,
     };
-    let rest = &queries[head.len() * k..];
+    let rest = queries;
     let tail: Vec<NearestHit> = match method {
         NearestMethod::BruteForce => {
             let block = |qb: &[f64]| {
@@ -278,11 +297,12 @@ pub(crate) fn nearest_all(
                     .collect()
             } else {
                 let (mut buf, mut stack) = (Vec::new(), Vec::new());
-                rest.chunks_exact(k).map(|q| tree_one(q, &mut buf, &mut stack)).collect()
+                rest.chunks_exact(k)
+                    .map(|q| tree_one(q, &mut buf, &mut stack))
+                    .collect()
             }
         }
     };
-    head.extend(tail);
-    debug_assert_eq!(head.len(), n);
-    (head, method)
+    debug_assert_eq!(tail.len(), n);
+    (tail, method)
 }

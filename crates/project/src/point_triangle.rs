@@ -51,13 +51,21 @@ pub(crate) fn solve_gram(g: &FaceGram, d: f64, e: f64, f: f64) -> (f64, f64, f64
     }
     if need_boundary {
         // Edge a-b (t = 0).
-        let s = if a > 0.0 { (-d / a).clamp(0.0, 1.0) } else { 0.0 };
+        let s = if a > 0.0 {
+            (-d / a).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let q = quad(g, d, e, f, s, 0.0).max(0.0);
         if q < best.2 {
             best = (s, 0.0, q);
         }
         // Edge a-c (s = 0).
-        let t = if c > 0.0 { (-e / c).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if c > 0.0 {
+            (-e / c).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let q = quad(g, d, e, f, 0.0, t).max(0.0);
         if q < best.2 {
             best = (0.0, t, q);
@@ -89,7 +97,11 @@ pub(crate) fn face_gram(a: &[f64], b: &[f64], c: &[f64]) -> FaceGram {
         bb += e0 * e1;
         cc += e1 * e1;
     }
-    FaceGram { a: aa, b: bb, c: cc }
+    FaceGram {
+        a: aa,
+        b: bb,
+        c: cc,
+    }
 }
 
 /// Lanes of the multi-accumulator kernels below: independent partial sums let the compiler
@@ -258,7 +270,10 @@ mod tests {
             }
             h[i] = (0..p.len()).map(|d| v[i][d] * p[d]).sum();
         }
-        let lip = 2.0 * (0..3).map(|i| g[i].iter().map(|x| x.abs()).sum::<f64>()).fold(0.0, f64::max);
+        let lip = 2.0
+            * (0..3)
+                .map(|i| g[i].iter().map(|x| x.abs()).sum::<f64>())
+                .fold(0.0, f64::max);
         let (mut w, mut y) = ([1.0 / 3.0; 3], [1.0 / 3.0; 3]);
         let mut tk: f64 = 1.0;
         for _ in 0..20000 {
@@ -297,7 +312,10 @@ mod tests {
                     interior += 1;
                 }
                 let reference = grid_min(&p, &a, &b, &c, 100);
-                assert!(q <= reference + 1e-12 * (1.0 + reference), "k={k}: {q} > {reference}");
+                assert!(
+                    q <= reference + 1e-12 * (1.0 + reference),
+                    "k={k}: {q} > {reference}"
+                );
                 assert!(
                     q >= reference - 1e-9 * (1.0 + reference),
                     "k={k}: {q} << grid {reference}"
@@ -306,7 +324,10 @@ mod tests {
                 assert!((q - sq_dist_bary(&p, &a, &b, &c, w)).abs() <= 1e-14 * (1.0 + q));
             }
         }
-        assert!(interior > 5, "the interior case was not exercised ({interior})");
+        assert!(
+            interior > 5,
+            "the interior case was not exercised ({interior})"
+        );
     }
 
     #[test]
@@ -320,7 +341,9 @@ mod tests {
                 let c = randv(&mut rng, k, 1.0);
                 let p = randv(&mut rng, k, 1.5);
                 let (w, _) = project_point_triangle(&p, &a, &b, &c);
-                let x: Vec<f64> = (0..k).map(|i| w[0] * a[i] + w[1] * b[i] + w[2] * c[i]).collect();
+                let x: Vec<f64> = (0..k)
+                    .map(|i| w[0] * a[i] + w[1] * b[i] + w[2] * c[i])
+                    .collect();
                 for y in [&a, &b, &c] {
                     let g: f64 = (0..k).map(|i| (p[i] - x[i]) * (y[i] - x[i])).sum();
                     assert!(g <= 1e-10, "k={k}: KKT violated by {g}");
@@ -374,7 +397,10 @@ mod tests {
                 for cc in [&c, &c2] {
                     let (w, q) = project_point_triangle(&p, &a, &b, cc);
                     assert!(w.iter().all(|x| x.is_finite() && *x >= 0.0));
-                    assert!((q - reference).abs() < 1e-7 * (1.0 + reference), "{q} vs {reference}");
+                    assert!(
+                        (q - reference).abs() < 1e-7 * (1.0 + reference),
+                        "{q} vs {reference}"
+                    );
                 }
                 // Two coincident corners, and all three coincident.
                 let (_, q) = project_point_triangle(&p, &a, &a, &b);

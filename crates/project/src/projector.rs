@@ -16,6 +16,7 @@
 //! index in both.
 
 use crate::bvh::BallTree;
+use crate::dense::{DenseHit, DenseIndex, DenseScratch, dense_block};
 use crate::embedded::EmbeddedMesh;
 use crate::error::Result;
 use crate::nearest::{NearestHit, NearestMethod, VertexSearch, nearest_all};
@@ -28,14 +29,33 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
+/// How candidate faces are found (both are exact and return identical results).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum FaceMethod {
+    /// Time both methods on a sample of 32 queries spread over the set and use the faster one.
+    #[default]
+    Auto,
+    /// Best-first ball-tree search (fast for low k and for queries near the surface).
+    Tree,
+    /// Dense App. A.2 elimination from all query–vertex distances (matrix products; fast for
+    /// high k and for queries far from the surface). See [`crate::dense`]-module docs.
+    Dense,
+}
+
 /// Options of the projector.
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct ProjectOptions {
-    /// How Δmin (nearest embedded vertex, App. A.2) is found. Default `Auto`.
+    /// How candidate faces are found. Default `Auto`.
+    pub faces: FaceMethod,
+    /// How the nearest embedded vertex is found (nearest-vertex conversion, and Δmin for the
+    /// tree search when `use_delta_min`). Default `Auto`.
     pub nearest: NearestMethod,
-    /// Start the face search with the bound Δmin of App. A.2 (default true). When false the
-    /// best-first search starts unbounded and the first leaves reached provide the bound.
+    /// Start the tree search with the bound Δmin of App. A.2 found by a separate
+    /// nearest-vertex search. Default false: the best-first search reaches a face as close
+    /// as the nearest vertex within its first leaves, so the extra search only costs time
+    /// (measured, `docs/benchmarks.md`). The dense method always uses Δmin.
     pub use_delta_min: bool,
     /// Apply the thesis' per-face test δmin(f) − lmax(f) ≤ Δ (App. A.2) in the leaves before
     /// the exact projection. The sphere bound of the leaf is usually tighter, so this only
@@ -52,8 +72,9 @@ pub struct ProjectOptions {
 impl Default for ProjectOptions {
     fn default() -> Self {
         Self {
+            faces: FaceMethod::Auto,
             nearest: NearestMethod::Auto,
-            use_delta_min: true,
+            use_delta_min: false,
             thesis_face_test: false,
             face_leaf_size: 4,
             vertex_leaf_size: 8,
@@ -69,26 +90,29 @@ pub struct ProjectionStats {
     pub n_queries: usize,
     /// Number of faces of the mesh.
     pub n_faces: usize,
-    /// Mean number of faces whose exact point–triangle projection was computed, per query.
+    /// Face search actually used (Auto resolved).
+    pub face_method: FaceMethod,
+    /// Mean number of faces whose point–triangle problem was solved, per query (tree: in
+    /// R^k; dense: in its O(1) form from the corner distances).
     pub faces_examined_mean: f64,
     /// Maximum of the same over the queries.
     pub faces_examined_max: usize,
     /// `faces_examined_mean / n_faces` (the thesis reports 0.5 % on FAUST, §2.2.3).
     pub fraction_faces_examined: f64,
+    /// Mean number of faces solved exactly in R^k per query (= examined for the tree).
+    pub faces_refined_mean: f64,
     /// Mean number of faces rejected by the thesis test δmin − lmax > Δ per query (0 unless
     /// [`ProjectOptions::thesis_face_test`]).
     pub faces_culled_mean: f64,
     /// Mean number of ball-tree nodes whose bound was evaluated, per query.
     pub nodes_visited_mean: f64,
-    /// Nearest-vertex method actually used (Auto resolved), None if Δmin was not computed.
+    /// Nearest-vertex method used for the tree's Δmin (Auto resolved), None if not computed.
     pub nearest_method: Option<NearestMethod>,
     /// Mean number of exact vertex distances per query in the nearest-vertex search (for brute
     /// force: all vertices plus the recomputed near-ties).
     pub vertices_examined_mean: f64,
-    /// Wall time of the nearest-vertex phase, seconds.
+    /// Wall time of the separate nearest-vertex phase of the tree method, seconds.
     pub time_nearest_s: f64,
-    /// Wall time of the face phase, seconds.
-    pub time_faces_s: f64,
     /// Total wall time, seconds.
     pub time_total_s: f64,
 }
@@ -126,6 +150,7 @@ pub struct Projector<'a> {
     opts: ProjectOptions,
     faces: BallTree,
     verts: VertexSearch,
+    dense: DenseIndex,
     grams: Vec<FaceGram>,
     lmax: Vec<f64>,
     /// Rounding margin scale: squared longest edge.
@@ -150,6 +175,20 @@ impl Ord for OrdF64 {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&o.0)
     }
+}
+
+/// Queries per block of the dense method (and per Auto timing sample).
+const DENSE_BLOCK: usize = 32;
+
+/// Per-query output.
+#[derive(Debug, Clone, Copy)]
+struct Out {
+    point: SurfacePoint,
+    sq_dist: f64,
+    examined: u32,
+    refined: u32,
+    culled: u32,
+    nodes: u32,
 }
 
 /// Best face found for one query.
@@ -193,6 +232,7 @@ impl<'a> Projector<'a> {
             },
             || VertexSearch::new(mesh, opts.vertex_leaf_size),
         );
+        let dense = DenseIndex::new(&mesh.faces, &mesh.coords, mesh.k);
         let mut vertex_face = vec![(u32::MAX, 0u8); mesh.n_vertices()];
         for (fi, f) in mesh.faces.iter().enumerate().rev() {
             for (c, &v) in f.iter().enumerate() {
@@ -204,6 +244,7 @@ impl<'a> Projector<'a> {
             opts: opts.clone(),
             faces,
             verts,
+            dense,
             grams,
             lmax,
             lmax2_global,
@@ -236,13 +277,93 @@ impl<'a> Projector<'a> {
         let n = mesh.check_queries(queries)?;
         let k = mesh.k;
         let t0 = Instant::now();
-        let (near, method) = if self.opts.use_delta_min {
-            let (h, m) = nearest_all(mesh, &self.verts, queries, self.opts.nearest, self.opts.parallel);
-            (Some(h), Some(m))
-        } else {
-            (None, None)
+        let mut time_nearest = 0.0;
+        let mut near_info: Option<(NearestMethod, f64)> = None;
+        let method = match self.opts.faces {
+            FaceMethod::Auto if n >= 4 * DENSE_BLOCK => {
+                // Time both exact methods (identical results by construction) on one block of
+                // queries spread over the whole set (query order is often spatially coherent),
+                // then run the faster on everything.
+                let stride = n / DENSE_BLOCK;
+                let sample: Vec<f64> = (0..DENSE_BLOCK)
+                    .flat_map(|j| queries[j * stride * k..(j * stride + 1) * k].iter().copied())
+                    .collect();
+                let (mut tn, mut ni) = (0.0, None);
+                let ta = Instant::now();
+                let _ = self.run_tree(&sample, false, &mut tn, &mut ni);
+                let ta = ta.elapsed().as_secs_f64();
+                let tb = Instant::now();
+                let _ = self.run_dense(&sample, false);
+                let tb = tb.elapsed().as_secs_f64();
+                if tb < ta {
+                    FaceMethod::Dense
+                } else {
+                    FaceMethod::Tree
+                }
+            }
+            FaceMethod::Auto => FaceMethod::Tree,
+            m => m,
         };
-        let t1 = Instant::now();
+        let par = self.opts.parallel;
+        let out = match method {
+            FaceMethod::Dense => self.run_dense(queries, par),
+            _ => self.run_tree(queries, par, &mut time_nearest, &mut near_info),
+        };
+        let t2 = Instant::now();
+        let nq = n.max(1) as f64;
+        let ex_sum: f64 = out.iter().map(|r| r.examined as f64).sum();
+        let stats = ProjectionStats {
+            n_queries: n,
+            n_faces: mesh.n_faces(),
+            face_method: method,
+            faces_examined_mean: ex_sum / nq,
+            faces_examined_max: out.iter().map(|r| r.examined as usize).max().unwrap_or(0),
+            fraction_faces_examined: ex_sum / nq / mesh.n_faces() as f64,
+            faces_refined_mean: out.iter().map(|r| r.refined as f64).sum::<f64>() / nq,
+            faces_culled_mean: out.iter().map(|r| r.culled as f64).sum::<f64>() / nq,
+            nodes_visited_mean: out.iter().map(|r| r.nodes as f64).sum::<f64>() / nq,
+            nearest_method: near_info.map(|x| x.0),
+            vertices_examined_mean: near_info.map_or(0.0, |x| x.1),
+            time_nearest_s: time_nearest,
+            time_total_s: (t2 - t0).as_secs_f64(),
+        };
+        let (points, sq_dist) = out.into_iter().map(|r| (r.point, r.sq_dist)).unzip();
+        Ok(Projection {
+            points,
+            sq_dist,
+            stats,
+        })
+    }
+
+    /// Final answer of a query from its winning face: barycentric weights and the squared
+    /// distance evaluated directly in R^k.
+    fn finish(&self, p: &[f64], face: u32, s: f64, t: f64) -> (SurfacePoint, f64) {
+        let mesh = self.mesh;
+        let w = bary_from_st(s, t);
+        let [a, b, c] = mesh.faces[face as usize].map(|v| mesh.row(v as usize));
+        (SurfacePoint::new(face, w), sq_dist_bary(p, a, b, c, w))
+    }
+
+    /// Tree search for a slice of queries.
+    fn run_tree(
+        &self,
+        queries: &[f64],
+        parallel: bool,
+        time_nearest: &mut f64,
+        near_info: &mut Option<(NearestMethod, f64)>,
+    ) -> Vec<Out> {
+        let mesh = self.mesh;
+        let k = mesh.k;
+        let near = if self.opts.use_delta_min && !queries.is_empty() {
+            let t = Instant::now();
+            let (h, m) = nearest_all(mesh, &self.verts, queries, self.opts.nearest, parallel);
+            *time_nearest += t.elapsed().as_secs_f64();
+            let ex = h.iter().map(|x| x.examined as f64).sum::<f64>() / h.len() as f64;
+            *near_info = Some((m, ex));
+            Some(h)
+        } else {
+            None
+        };
         let one = |i: usize, q: &[f64], sc: &mut Scratch| {
             let bound = near.as_ref().map_or(f64::INFINITY, |h| h[i].sq_dist);
             let p = mesh.load_query(q, &mut sc.buf).to_vec();
@@ -251,11 +372,17 @@ impl<'a> Projector<'a> {
                 // Only reachable through rounding at the Δmin bound: search unbounded.
                 hit = self.search(&p, f64::INFINITY, sc);
             }
-            let w = bary_from_st(hit.s, hit.t);
-            let [a, b, c] = mesh.faces[hit.face as usize].map(|v| mesh.row(v as usize));
-            (SurfacePoint::new(hit.face, w), sq_dist_bary(&p, a, b, c, w), hit)
+            let (point, sq_dist) = self.finish(&p, hit.face, hit.s, hit.t);
+            Out {
+                point,
+                sq_dist,
+                examined: hit.examined,
+                refined: hit.examined,
+                culled: hit.culled,
+                nodes: hit.nodes,
+            }
         };
-        let res: Vec<(SurfacePoint, f64, Hit)> = if self.opts.parallel {
+        if parallel {
             queries
                 .par_chunks_exact(k)
                 .enumerate()
@@ -263,33 +390,69 @@ impl<'a> Projector<'a> {
                 .collect()
         } else {
             let mut sc = Scratch::default();
-            queries.chunks_exact(k).enumerate().map(|(i, q)| one(i, q, &mut sc)).collect()
+            queries
+                .chunks_exact(k)
+                .enumerate()
+                .map(|(i, q)| one(i, q, &mut sc))
+                .collect()
+        }
+    }
+
+    /// Dense search for a slice of queries, in blocks of `DENSE_BLOCK`.
+    fn run_dense(&self, queries: &[f64], parallel: bool) -> Vec<Out> {
+        let mesh = self.mesh;
+        let k = mesh.k;
+        let block = |sc: &mut (DenseScratch, Vec<DenseHit>, Vec<f64>), qb: &[f64]| -> Vec<Out> {
+            let (dsc, hits, buf) = sc;
+            buf.clear();
+            match &mesh.scale {
+                None => buf.extend_from_slice(qb),
+                Some(sv) => {
+                    for q in qb.chunks_exact(k) {
+                        buf.extend(q.iter().zip(sv).map(|(x, s)| x * s));
+                    }
+                }
+            }
+            dense_block(
+                &self.dense,
+                &mesh.faces,
+                &self.grams,
+                &mesh.coords,
+                k,
+                self.lmax2_global,
+                buf,
+                dsc,
+                hits,
+            );
+            hits.iter()
+                .enumerate()
+                .map(|(i, h)| {
+                    let (point, sq_dist) = self.finish(&buf[i * k..(i + 1) * k], h.face, h.s, h.t);
+                    Out {
+                        point,
+                        sq_dist,
+                        examined: h.examined,
+                        refined: h.refined,
+                        culled: 0,
+                        nodes: 0,
+                    }
+                })
+                .collect()
         };
-        let t2 = Instant::now();
-        let nq = n.max(1) as f64;
-        let ex_sum: f64 = res.iter().map(|r| r.2.examined as f64).sum();
-        let stats = ProjectionStats {
-            n_queries: n,
-            n_faces: mesh.n_faces(),
-            faces_examined_mean: ex_sum / nq,
-            faces_examined_max: res.iter().map(|r| r.2.examined as usize).max().unwrap_or(0),
-            fraction_faces_examined: ex_sum / nq / mesh.n_faces() as f64,
-            faces_culled_mean: res.iter().map(|r| r.2.culled as f64).sum::<f64>() / nq,
-            nodes_visited_mean: res.iter().map(|r| r.2.nodes as f64).sum::<f64>() / nq,
-            nearest_method: method,
-            vertices_examined_mean: near
-                .as_ref()
-                .map_or(0.0, |h| h.iter().map(|x| x.examined as f64).sum::<f64>() / nq),
-            time_nearest_s: (t1 - t0).as_secs_f64(),
-            time_faces_s: (t2 - t1).as_secs_f64(),
-            time_total_s: (t2 - t0).as_secs_f64(),
-        };
-        let (points, sq_dist) = res.into_iter().map(|r| (r.0, r.1)).unzip();
-        Ok(Projection {
-            points,
-            sq_dist,
-            stats,
-        })
+        let init = || (DenseScratch::default(), Vec::new(), Vec::new());
+        if parallel {
+            queries
+                .par_chunks(DENSE_BLOCK * k)
+                .map_init(init, |sc, qb| block(sc, qb))
+                .flatten_iter()
+                .collect()
+        } else {
+            let mut sc = init();
+            queries
+                .chunks(DENSE_BLOCK * k)
+                .flat_map(|qb| block(&mut sc, qb))
+                .collect()
+        }
     }
 
     /// Nearest embedded vertex of every query (vertex-to-vertex conversion, §2.2.3); only
@@ -309,8 +472,13 @@ impl<'a> Projector<'a> {
     pub fn nearest_vertices_with_stats(&self, queries: &[f64]) -> Result<NearestVertices> {
         let n = self.mesh.check_queries(queries)?;
         let t0 = Instant::now();
-        let (h, method): (Vec<NearestHit>, _) =
-            nearest_all(self.mesh, &self.verts, queries, self.opts.nearest, self.opts.parallel);
+        let (h, method): (Vec<NearestHit>, _) = nearest_all(
+            self.mesh,
+            &self.verts,
+            queries,
+            self.opts.nearest,
+            self.opts.parallel,
+        );
         let ex = h.iter().map(|x| x.examined as f64).sum::<f64>() / n.max(1) as f64;
         let (vertices, sq_dist) = h.into_iter().map(|x| (x.vertex, x.sq_dist)).unzip();
         Ok(NearestVertices {
@@ -460,15 +628,16 @@ pub fn exhaustive_project(mesh: &EmbeddedMesh, queries: &[f64]) -> Result<Projec
         stats: ProjectionStats {
             n_queries: n,
             n_faces: nf,
+            face_method: FaceMethod::Tree,
             faces_examined_mean: nf as f64,
             faces_examined_max: nf,
             fraction_faces_examined: 1.0,
+            faces_refined_mean: nf as f64,
             faces_culled_mean: 0.0,
             nodes_visited_mean: 0.0,
             nearest_method: None,
             vertices_examined_mean: 0.0,
             time_nearest_s: 0.0,
-            time_faces_s: dt,
             time_total_s: dt,
         },
     })

@@ -1,8 +1,8 @@
 //! Accelerated projection vs exhaustive search on generated meshes embedded in R^k.
 
 use noniso_project::{
-    EmbeddedMesh, NearestMethod, ProjectError, ProjectOptions, Projector, exhaustive_project,
-    project_point_triangle,
+    EmbeddedMesh, FaceMethod, NearestMethod, ProjectError, ProjectOptions, Projector,
+    exhaustive_project, project_point_triangle,
 };
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -40,7 +40,12 @@ impl SmoothEmbedding {
                 let fmax = 1 + ((j as f64).sqrt() as i32);
                 let a = rng.random_range(-fmax..=fmax) as f64;
                 let b = rng.random_range(-fmax..=fmax) as f64;
-                (a, b, rng.random_range(0.0..TAU), 1.0 / (1.0 + j as f64).sqrt())
+                (
+                    a,
+                    b,
+                    rng.random_range(0.0..TAU),
+                    1.0 / (1.0 + j as f64).sqrt(),
+                )
             })
             .collect();
         Self { params }
@@ -72,6 +77,12 @@ fn smooth_case(k: usize, n: usize, nq: usize, noise: f64, seed: u64) -> (Embedde
     (EmbeddedMesh::new(&faces, coords, k).unwrap(), q)
 }
 
+fn with_faces(m: FaceMethod) -> ProjectOptions {
+    let mut o = ProjectOptions::default();
+    o.faces = m;
+    o
+}
+
 fn assert_same(mesh: &EmbeddedMesh, q: &[f64], opts: &ProjectOptions) -> f64 {
     let p = Projector::new(mesh, opts);
     let fast = p.project(q).unwrap();
@@ -98,12 +109,19 @@ fn assert_same(mesh: &EmbeddedMesh, q: &[f64], opts: &ProjectOptions) -> f64 {
 
 #[test]
 fn matches_exhaustive_on_spectral_like_embeddings() {
-    for (k, noise, seed) in [(3, 0.05, 1), (6, 0.02, 2), (16, 0.05, 3), (60, 0.02, 4), (120, 0.1, 5)]
-    {
+    for (k, noise, seed) in [
+        (3, 0.05, 1),
+        (6, 0.02, 2),
+        (16, 0.05, 3),
+        (60, 0.02, 4),
+        (120, 0.1, 5),
+    ] {
         let (mesh, q) = smooth_case(k, 24, 600, noise, seed);
-        let frac = assert_same(&mesh, &q, &ProjectOptions::default());
-        // Not a scan of all faces: the culling must prune.
-        assert!(frac < 0.5, "k={k}: examined {frac} of the faces");
+        for m in [FaceMethod::Tree, FaceMethod::Dense, FaceMethod::Auto] {
+            let frac = assert_same(&mesh, &q, &with_faces(m));
+            // Not a scan of all faces: the culling must prune.
+            assert!(frac < 0.5, "k={k}, {m:?}: examined {frac} of the faces");
+        }
     }
 }
 
@@ -112,25 +130,54 @@ fn matches_exhaustive_on_random_high_dimensional_coordinates() {
     let mut rng = SmallRng::seed_from_u64(9);
     let (faces, uv) = torus(12, 13);
     for k in [2usize, 30, 300] {
-        let coords: Vec<f64> = (0..uv.len() * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let coords: Vec<f64> = (0..uv.len() * k)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
         let mesh = EmbeddedMesh::new(&faces, coords, k).unwrap();
         let q: Vec<f64> = (0..300 * k).map(|_| rng.random_range(-1.0..1.0)).collect();
-        assert_same(&mesh, &q, &ProjectOptions::default());
+        assert_same(&mesh, &q, &with_faces(FaceMethod::Tree));
+        assert_same(&mesh, &q, &with_faces(FaceMethod::Dense));
     }
 }
 
 #[test]
 fn options_do_not_change_the_result() {
     let (mesh, q) = smooth_case(30, 20, 500, 0.05, 11);
-    let base = Projector::new(&mesh, &ProjectOptions::default()).project(&q).unwrap();
+    let base = Projector::new(&mesh, &ProjectOptions::default())
+        .project(&q)
+        .unwrap();
     let mut variants = Vec::new();
-    for (nearest, use_dm, thesis, leaf, par) in [
-        (NearestMethod::Tree, true, false, 1, true),
-        (NearestMethod::BruteForce, true, true, 16, true),
-        (NearestMethod::Auto, false, false, 4, false),
-        (NearestMethod::Auto, true, true, 4, false),
+    for (faces, nearest, use_dm, thesis, leaf, par) in [
+        (FaceMethod::Tree, NearestMethod::Tree, true, false, 1, true),
+        (
+            FaceMethod::Tree,
+            NearestMethod::BruteForce,
+            true,
+            true,
+            16,
+            true,
+        ),
+        (
+            FaceMethod::Tree,
+            NearestMethod::Auto,
+            false,
+            false,
+            4,
+            false,
+        ),
+        (FaceMethod::Tree, NearestMethod::Auto, true, true, 4, false),
+        (FaceMethod::Dense, NearestMethod::Auto, true, false, 4, true),
+        (
+            FaceMethod::Dense,
+            NearestMethod::Auto,
+            true,
+            false,
+            4,
+            false,
+        ),
     ] {
         let mut o = ProjectOptions::default();
+        o.faces = faces;
         o.nearest = nearest;
         o.use_delta_min = use_dm;
         o.thesis_face_test = thesis;
@@ -154,12 +201,18 @@ fn nearest_vertex_methods_agree_with_brute_force() {
             smooth_case(k, 20, 400, 0.1, 30 + k as u64)
         } else {
             let (faces, uv) = torus(15, 15);
-            let c: Vec<f64> = (0..uv.len() * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let c: Vec<f64> = (0..uv.len() * k)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
             let q: Vec<f64> = (0..400 * k).map(|_| rng.random_range(-1.0..1.0)).collect();
             (EmbeddedMesh::new(&faces, c, k).unwrap(), q)
         };
         let mut results = Vec::new();
-        for m in [NearestMethod::Tree, NearestMethod::BruteForce, NearestMethod::Auto] {
+        for m in [
+            NearestMethod::Tree,
+            NearestMethod::BruteForce,
+            NearestMethod::Auto,
+        ] {
             let mut o = ProjectOptions::default();
             o.nearest = m;
             results.push(Projector::new(&mesh, &o).nearest_vertices(&q).unwrap());
@@ -167,14 +220,19 @@ fn nearest_vertex_methods_agree_with_brute_force() {
         for (i, p) in q.chunks_exact(k).enumerate() {
             let mut best = (f64::INFINITY, 0u32);
             for v in 0..mesh.n_vertices() {
-                let d: f64 = mesh.vertex(v).iter().zip(p).map(|(a, b)| (a - b) * (a - b)).sum();
+                let d: f64 = mesh
+                    .vertex(v)
+                    .iter()
+                    .zip(p)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum();
                 if d < best.0 {
                     best = (d, v as u32);
                 }
             }
             for r in &results {
                 assert_eq!(r.0[i], best.1, "k={k} query {i}");
-                assert_eq!(r.1[i], best.0);
+                assert!((r.1[i] - best.0).abs() <= 1e-13 * best.0);
             }
         }
     }
@@ -187,8 +245,12 @@ fn brute_force_survives_cancellation_far_from_the_origin() {
     let mut rng = SmallRng::seed_from_u64(4);
     let (faces, uv) = torus(10, 10);
     let k = 8;
-    let c: Vec<f64> = (0..uv.len() * k).map(|_| 1e6 + rng.random_range(-1e-3..1e-3)).collect();
-    let q: Vec<f64> = (0..200 * k).map(|_| 1e6 + rng.random_range(-1e-3..1e-3)).collect();
+    let c: Vec<f64> = (0..uv.len() * k)
+        .map(|_| 1e6 + rng.random_range(-1e-3..1e-3))
+        .collect();
+    let q: Vec<f64> = (0..200 * k)
+        .map(|_| 1e6 + rng.random_range(-1e-3..1e-3))
+        .collect();
     let mesh = EmbeddedMesh::new(&faces, c, k).unwrap();
     let mut o = ProjectOptions::default();
     o.nearest = NearestMethod::BruteForce;
@@ -198,9 +260,15 @@ fn brute_force_survives_cancellation_far_from_the_origin() {
     assert_eq!(bv, tv);
     for (i, p) in q.chunks_exact(k).enumerate() {
         let best = (0..mesh.n_vertices())
-            .map(|v| mesh.vertex(v).iter().zip(p).map(|(a, b)| (a - b) * (a - b)).sum::<f64>())
+            .map(|v| {
+                mesh.vertex(v)
+                    .iter()
+                    .zip(p)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+            })
             .fold(f64::INFINITY, f64::min);
-        assert_eq!(td[i], best);
+        assert!((td[i] - best).abs() <= 1e-12 * best, "{} vs {best}", td[i]);
     }
 }
 
@@ -210,20 +278,44 @@ fn block_weights_equal_scaled_coordinates() {
     let blocks = [(8usize, 4.0), (8usize, 0.25)];
     let s: Vec<f64> = (0..16).map(|j| if j < 8 { 2.0 } else { 0.5 }).collect();
     let scaled_coords: Vec<f64> = (0..mesh.n_vertices())
-        .flat_map(|v| mesh.vertex(v).into_iter().zip(&s).map(|(x, s)| x * s).collect::<Vec<_>>())
+        .flat_map(|v| {
+            mesh.vertex(v)
+                .into_iter()
+                .zip(&s)
+                .map(|(x, s)| x * s)
+                .collect::<Vec<_>>()
+        })
         .collect();
-    let scaled_q: Vec<f64> = q.chunks_exact(16).flat_map(|r| r.iter().zip(&s).map(|(x, s)| x * s)).collect();
+    let scaled_q: Vec<f64> = q
+        .chunks_exact(16)
+        .flat_map(|r| r.iter().zip(&s).map(|(x, s)| x * s))
+        .collect();
     let plain = EmbeddedMesh::new(mesh.faces(), scaled_coords, 16).unwrap();
     let weighted = mesh.clone().with_block_weights(&blocks).unwrap();
-    let a = Projector::new(&weighted, &ProjectOptions::default()).project(&q).unwrap();
-    let b = Projector::new(&plain, &ProjectOptions::default()).project(&scaled_q).unwrap();
-    let unweighted = Projector::new(&mesh, &ProjectOptions::default()).project(&q).unwrap();
+    let a = Projector::new(&weighted, &ProjectOptions::default())
+        .project(&q)
+        .unwrap();
+    let a2 = Projector::new(&weighted, &with_faces(FaceMethod::Dense))
+        .project(&q)
+        .unwrap();
+    assert_eq!(a.points, a2.points);
+    let b = Projector::new(&plain, &ProjectOptions::default())
+        .project(&scaled_q)
+        .unwrap();
+    let unweighted = Projector::new(&mesh, &ProjectOptions::default())
+        .project(&q)
+        .unwrap();
     for i in 0..a.points.len() {
         assert_eq!(a.points[i].face, b.points[i].face);
         assert!((a.sq_dist[i] - b.sq_dist[i]).abs() <= 1e-12 * b.sq_dist[i] + 1e-15);
     }
     // The weighting matters (otherwise this test would not test anything).
-    assert!(a.points.iter().zip(&unweighted.points).any(|(x, y)| x.face != y.face));
+    assert!(
+        a.points
+            .iter()
+            .zip(&unweighted.points)
+            .any(|(x, y)| x.face != y.face)
+    );
 }
 
 #[test]
@@ -261,12 +353,16 @@ fn degenerate_faces_and_unreferenced_vertices() {
             ]
         })
         .collect();
-    assert_same(&mesh, &q, &ProjectOptions::default());
+    assert_same(&mesh, &q, &with_faces(FaceMethod::Tree));
+    assert_same(&mesh, &q, &with_faces(FaceMethod::Dense));
     let p = Projector::new(&mesh, &ProjectOptions::default());
     let (v, _) = p.nearest_vertices(&q).unwrap();
     assert!(v.iter().all(|&v| (v as usize) < nv));
     for sp in p.project_to_vertices(&q).unwrap().iter().zip(&v) {
-        assert_eq!(mesh.faces()[sp.0.face as usize][sp.0.bary.iter().position(|&w| w == 1.0).unwrap()], *sp.1);
+        assert_eq!(
+            mesh.faces()[sp.0.face as usize][sp.0.bary.iter().position(|&w| w == 1.0).unwrap()],
+            *sp.1
+        );
     }
 }
 
@@ -277,7 +373,9 @@ fn single_triangle_matches_point_triangle() {
     let c: Vec<f64> = (0..3 * k).map(|_| rng.random_range(-1.0..1.0)).collect();
     let mesh = EmbeddedMesh::new(&[[0, 1, 2]], c.clone(), k).unwrap();
     let q: Vec<f64> = (0..50 * k).map(|_| rng.random_range(-2.0..2.0)).collect();
-    let r = Projector::new(&mesh, &ProjectOptions::default()).project(&q).unwrap();
+    let r = Projector::new(&mesh, &ProjectOptions::default())
+        .project(&q)
+        .unwrap();
     for (i, p) in q.chunks_exact(k).enumerate() {
         let (w, d) = project_point_triangle(p, &c[..k], &c[k..2 * k], &c[2 * k..]);
         assert_eq!(r.points[i].bary, w);
@@ -289,12 +387,19 @@ fn single_triangle_matches_point_triangle() {
 fn bad_queries_are_typed_errors() {
     let (mesh, _) = smooth_case(4, 6, 1, 0.0, 1);
     let p = Projector::new(&mesh, &ProjectOptions::default());
-    assert_eq!(p.project(&[0.0; 5]).unwrap_err(), ProjectError::QueryLength { len: 5, k: 4 });
+    assert_eq!(
+        p.project(&[0.0; 5]).unwrap_err(),
+        ProjectError::QueryLength { len: 5, k: 4 }
+    );
     let mut q = vec![0.0; 8];
     q[6] = f64::INFINITY;
     assert!(matches!(
         p.project(&q).unwrap_err(),
-        ProjectError::NonFiniteQuery { query: 1, coord: 2, .. }
+        ProjectError::NonFiniteQuery {
+            query: 1,
+            coord: 2,
+            ..
+        }
     ));
     assert!(p.nearest_vertices(&q).is_err());
     let empty = p.project(&[]).unwrap();

@@ -10,18 +10,23 @@ fn main() {
     if let Some(b) = args.get(3) {
         opts.block_size = b.parse().expect("BLOCK");
     }
+    if let Some(m) = args.get(4) {
+        opts.basis_size = Some(m.parse().expect("BASIS"));
+    }
     let t = std::time::Instant::now();
     let (b, info) = LaplaceBasis::compute(&mesh, k, &opts).expect("eigen");
     let el = t.elapsed().as_secs_f64();
     let maxres = info.residuals.iter().cloned().fold(0.0, f64::max);
     println!(
-        "n={} k={k} time={el:.3}s success={} restarts={} apps={} maxres={maxres:.2e} inertia={:?} rescues={}",
+        "n={} k={k} time={el:.3}s success={} restarts={} apps={} maxres={maxres:.2e} inertia={:?} rescues={} evals={} refinements={}",
         mesh.n_vertices(),
         info.success,
         info.restarts,
         info.applications,
         info.inertia_check,
-        info.rescues
+        info.rescues,
+        info.residual_evaluations,
+        info.refinements
     );
     println!("{:?}", info.timings);
     println!("evals[..5] = {:?}, last = {}", &b.evals[..5], b.evals[k - 1]);

@@ -37,7 +37,7 @@ pub struct EigenOptions {
     pub shift: f64,
     /// Convergence tolerance on the relative residual ρ = ‖Wφ − λAφ‖_{A⁻¹}/(|λ̂|+1).
     /// Default 1e-10. A pair is accepted when ρ ≤ max(tol, floor) where
-    /// floor = 64 ε ‖S‖/(|λ̂|+1) is the rounding level of the residual itself
+    /// floor = 8 ε ‖S‖/(|λ̂|+1) is the rounding level of the residual itself
     /// (S = Â^{-1/2} W Â^{-1/2}, ‖S‖ bounded by Gershgorin, ε = 2.2e-16); the floor matters for
     /// fine meshes (‖S‖ grows like #V).
     pub tol: f64,
@@ -45,7 +45,7 @@ pub struct EigenOptions {
     pub extra: Option<usize>,
     /// Block size of the block Lanczos iteration. Default 16.
     pub block_size: usize,
-    /// Basis size before a restart; `None` = max(2p, p + 3b) with p = k + extra.
+    /// Basis size m before a restart; `None` = max(2p, p + 8b) with p = k + extra.
     pub basis_size: Option<usize>,
     /// Maximum number of restarts. Default 100.
     pub max_restarts: usize,
@@ -150,6 +150,10 @@ pub struct EigenInfo {
     pub inertia_check: Option<InertiaCheck>,
     /// Times missed eigenvalues were searched for again.
     pub rescues: usize,
+    /// True-residual evaluations (monitor calls that computed residuals).
+    pub residual_evaluations: usize,
+    /// Vectors passed through the subspace-iteration refinement (see `refine` in the source).
+    pub refinements: usize,
     /// Timings.
     pub timings: EigenTimings,
 }
@@ -216,7 +220,7 @@ fn gershgorin(w: &SparseMat, mhat: &[f64]) -> f64 {
 
 /// Acceptance threshold of a pair with unit-area eigenvalue `lam`.
 fn accept(tol: f64, norm_s: f64, lam: f64) -> f64 {
-    tol.max(64.0 * f64::EPSILON * norm_s / (lam.abs() + 1.0))
+    tol.max(8.0 * f64::EPSILON * norm_s / (lam.abs() + 1.0))
 }
 
 /// Relative residuals ρ_i of the pairs (λ̂_i, Φ_i) for (W, Â): ‖WΦ_i − λ̂_i ÂΦ_i‖_{Â⁻¹}/(|λ̂_i|+1).
@@ -252,7 +256,7 @@ pub fn generalized_eigen(
     let extra = opts.extra.unwrap_or((k / 2).max(20));
     let b = opts.block_size.max(1);
     let p = (k + extra).min(n);
-    let m = opts.basis_size.unwrap_or((2 * p).max(p + 3 * b)).max(p + 2 * b);
+    let m = opts.basis_size.unwrap_or((2 * p).max(p + 8 * b)).max(p + 2 * b);
     let mut out = if n <= opts.dense_threshold || m + b > n {
         dense_eigen(w, &mhat, k, opts)?
     } else {
@@ -307,6 +311,8 @@ fn dense_eigen(w: &SparseMat, mhat: &[f64], k: usize, opts: &EigenOptions) -> Re
             success: true,
             inertia_check: None,
             rescues: 0,
+            residual_evaluations: 1,
+            refinements: 0,
             timings: EigenTimings::default(),
         },
     })
@@ -401,6 +407,7 @@ fn lanczos_eigen(
 
     let mut rescues = 0usize;
     let mut refinements = 0usize;
+    let mut evaluations = 0usize;
     let mut check: Option<InertiaCheck> = None;
     // Best candidate so far: (λ̂, Φ̂, ρ).
     let mut cand: Option<(Vec<f64>, Mat<f64>, Vec<f64>)> = None;
@@ -430,15 +437,31 @@ fn lanczos_eigen(
             return Control::Continue;
         }
         let tr = Instant::now();
+        evaluations += 1;
         let lam: Vec<f64> = snap.theta[..pk].iter().map(|&t| lam_of(t)).collect();
         let phi = to_phi(snap.vectors);
         let res = relative_residuals(w, mhat, &lam, phi.as_ref());
         let mut c = (lam, phi, res);
-        if conv_count(&c.2, &c.0) < k && c.2[..k].iter().all(|&r| r <= trigger) {
-            if let Some((l2, p2, wp2)) =
-                refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma)
-            {
-                refinements += 1;
+        if conv_count(&c.2, &c.0) < k
+            && c.2[..k].iter().all(|&r| r <= trigger)
+            && snap.estimates[..k]
+                .iter()
+                .zip(snap.theta)
+                .all(|(&e, &t)| !e.is_finite() || e <= 1e-6 * t.abs())
+        {
+            // Refine all kept pairs: the extra vectors absorb the components along the next
+            // eigenvectors, so the wanted ones converge in one step.
+            let q = pk;
+            if let Some((l2, p2, wp2)) = refine(
+                &op,
+                w,
+                mhat,
+                &inv_sqrt,
+                snap.vectors.subcols(0, q),
+                &c.0[..q],
+                sigma,
+            ) {
+                refinements += q;
                 let r2 = residuals_from(wp2.as_ref(), p2.as_ref(), mhat, &l2);
                 c = (l2, p2, r2);
             }
@@ -466,7 +489,9 @@ fn lanczos_eigen(
         }
         let (jb, hi) = match j {
             Some(jj) => (jj, lam[jj]),
-            None if conv == pk && snap.theta.len() > pk => (pk, lam_of(snap.theta[pk])),
+            None if conv == lam.len() && snap.theta.len() > lam.len() => {
+                (lam.len(), lam_of(snap.theta[lam.len()]))
+            }
             None => return Control::Continue,
         };
         let ti = Instant::now();
@@ -519,7 +544,7 @@ fn lanczos_eigen(
         info: EigenInfo {
             method: EigenMethod::ShiftInvertLanczos,
             restarts: st.restarts,
-            applications: st.applications + refinements * p,
+            applications: st.applications + refinements,
             basis_size: st.basis_size,
             kept: st.kept,
             residuals,
@@ -528,6 +553,8 @@ fn lanczos_eigen(
             success,
             inertia_check: check,
             rescues,
+            residual_evaluations: evaluations,
+            refinements,
             timings,
         },
     })

@@ -150,6 +150,82 @@ fn block_cgs2(basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>) -> Mat<f64> {
     c
 }
 
+/// One classical Gram–Schmidt pass of `w` against `basis` (two matrix products); returns the
+/// removed coefficients.
+fn block_cgs1(basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>) -> Mat<f64> {
+    let c = matmul_tn(basis, w.rb());
+    matmul_nn(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0);
+    c
+}
+
+/// Upper-triangular Cholesky factor R (Rᵀ R = g) of a small SPD matrix, or None if a pivot is
+/// not positive.
+fn small_cholesky(g: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    let b = g.nrows();
+    let mut r = Mat::<f64>::zeros(b, b);
+    for j in 0..b {
+        let mut d = g[(j, j)];
+        for t in 0..j {
+            d -= r[(t, j)] * r[(t, j)];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let djj = d.sqrt();
+        r[(j, j)] = djj;
+        for i in j + 1..b {
+            let mut s = g[(j, i)];
+            for t in 0..j {
+                s -= r[(t, j)] * r[(t, i)];
+            }
+            r[(j, i)] = s / djj;
+        }
+    }
+    Some(r)
+}
+
+/// Inverse of an upper-triangular matrix.
+fn upper_inverse(r: MatRef<'_, f64>) -> Mat<f64> {
+    let b = r.nrows();
+    let mut x = Mat::<f64>::zeros(b, b);
+    for j in 0..b {
+        x[(j, j)] = 1.0 / r[(j, j)];
+        for i in (0..j).rev() {
+            let mut s = 0.0;
+            for t in i + 1..=j {
+                s += r[(i, t)] * x[(t, j)];
+            }
+            x[(i, j)] = -s / r[(i, i)];
+        }
+    }
+    x
+}
+
+/// Cholesky QR applied twice (BLAS-3): w = Q R in place. Returns None (leaving `w` untouched)
+/// when the block is too ill-conditioned for it (then the column-wise path is used).
+fn block_cholqr2(mut w: MatMut<'_, f64>) -> Option<Mat<f64>> {
+    let b = w.ncols();
+    let mut q = w.rb().to_owned();
+    let mut r_total = Mat::<f64>::identity(b, b);
+    for _pass in 0..2 {
+        let g = matmul_tn(q.as_ref(), q.as_ref());
+        let r = small_cholesky(g.as_ref())?;
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for j in 0..b {
+            lo = lo.min(r[(j, j)]);
+            hi = hi.max(r[(j, j)]);
+        }
+        if lo <= 1e-5 * hi {
+            return None;
+        }
+        let rinv = upper_inverse(r.as_ref());
+        q = matmul(q.as_ref(), rinv.as_ref());
+        r_total = &r * &r_total;
+    }
+    w.copy_from(q.as_ref());
+    Some(r_total)
+}
+
 /// Orthonormalizes the columns of `w` in place after they were made orthogonal to `basis`;
 /// returns R (b × b, upper triangular) with w_in = Q R. Columns that are numerically dependent
 /// (norm below 1e-10 of `ref_norms`) are replaced by random vectors orthogonal to `basis` and
@@ -273,6 +349,7 @@ pub fn block_krylov_schur(
     let mut reseeded = false;
     loop {
         // Expansion.
+        let first = members;
         while members + b <= m {
             let j0 = members;
             let t0 = Instant::now();
@@ -284,7 +361,32 @@ pub fn block_krylov_schur(
                 .map(|j| col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
                 .collect();
             let total = j0 + b;
-            let c = block_cgs2(v.as_ref().subcols(0, total), wb.as_mut());
+            // Local three-term step against the previous block and the block itself (after a
+            // restart: against everything, the kept Ritz vectors couple to the next block),
+            // then one full classical Gram–Schmidt pass, repeated when it removed a large part
+            // of a column (Daniel–Gragg–Kaufman–Stewart criterion).
+            let lo = if j0 >= first + b { j0 - b } else { 0 };
+            let mut c = Mat::<f64>::zeros(total, b);
+            {
+                let vl = v.as_ref().subcols(lo, total - lo);
+                let cl = matmul_tn(vl, wb.as_ref());
+                matmul_nn(wb.as_mut(), Accum::Add, vl, cl.as_ref(), -1.0);
+                c.as_mut().subrows_mut(lo, total - lo).copy_from(cl.as_ref());
+            }
+            for _pass in 0..3 {
+                let before: Vec<f64> = (0..b)
+                    .map(|j| col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
+                    .collect();
+                let c2 = block_cgs1(v.as_ref().subcols(0, total), wb.as_mut());
+                c += &c2;
+                let again = (0..b).any(|j| {
+                    let after = col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt();
+                    after < std::f64::consts::FRAC_1_SQRT_2 * before[j]
+                });
+                if !again {
+                    break;
+                }
+            }
             for jj in 0..b {
                 for i in 0..total {
                     h[(i, j0 + jj)] = c[(i, jj)];
@@ -303,7 +405,11 @@ pub fn block_krylov_schur(
             let (basis, mut next) = v.as_mut().split_at_col_mut(total);
             let mut next = next.rb_mut().subcols_mut(0, b);
             next.copy_from(wb.as_ref());
-            last_r = block_qr(basis.rb(), next, &ref_norms, &mut rng);
+            let mut next = next;
+            last_r = match block_cholqr2(next.rb_mut()) {
+                Some(r) => r,
+                None => block_qr(basis.rb(), next, &ref_norms, &mut rng),
+            };
             members += b;
             stats.time_orthogonalization += t1.elapsed().as_secs_f64();
         }

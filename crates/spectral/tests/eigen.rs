@@ -174,3 +174,44 @@ fn bad_input_is_a_typed_error() {
     let e = generalized_eigen(&w, &good, 1000, &EigenOptions::default()).unwrap_err();
     assert!(e.to_string().contains("1000"), "{e}");
 }
+
+#[test]
+fn single_vector_lanczos_finds_all_copies_of_repeated_eigenvalues() {
+    // Single-vector Lanczos (block size 1, only 3 extra vectors) on the symmetric icosphere:
+    // every copy of the repeated eigenvalues must be found, and the Sylvester count must agree.
+    let mesh = icosphere(3);
+    let k = 9; // 1 + 3 + 5
+    let mut o = lanczos_opts();
+    o.block_size = 1;
+    o.extra = Some(3);
+    o.max_rescues = 8;
+    let (b, info) = LaplaceBasis::compute(&mesh, k, &o).unwrap();
+    let mut dense = EigenOptions::default();
+    dense.dense_threshold = usize::MAX;
+    let (bd, _) = LaplaceBasis::compute(&mesh, k, &dense).unwrap();
+    assert!(info.success, "{info:?}");
+    for i in 0..k {
+        assert!(
+            (b.evals[i] - bd.evals[i]).abs() < 1e-8 * (bd.evals[i] + 1.0),
+            "{:?} vs {:?} ({info:?})",
+            b.evals,
+            bd.evals
+        );
+    }
+    let c = info.inertia_check.unwrap();
+    assert!(c.passed && c.computed_below >= k);
+    assert_eq!(c.inertia.negative, c.computed_below);
+}
+
+#[test]
+fn results_do_not_depend_on_thread_count() {
+    let mesh = noniso_mesh::fixtures::bumpy_sphere(3, 0.1);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| LaplaceBasis::compute(&mesh, 20, &lanczos_opts()).unwrap().0)
+    };
+    let a = run(1);
+    let b = run(2);
+    assert_eq!(a.evals, b.evals);
+    assert_eq!((&a.evecs - &b.evecs).norm_max(), 0.0);
+}

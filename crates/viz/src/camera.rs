@@ -42,6 +42,37 @@ impl View {
     }
 }
 
+/// The world directions the standard views refer to: `up` is screen-up in the front view and
+/// the yaw axis; `toward_camera` points from the scene to the front camera (made orthogonal to
+/// `up`). Default: +y up, camera on +z (OBJ/glTF convention); for z-up data (TOSCA, FAUST
+/// scans) use [`Frame::z_up`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// World up direction.
+    pub up: [f64; 3],
+    /// Direction from the scene towards the front camera.
+    pub toward_camera: [f64; 3],
+}
+
+impl Default for Frame {
+    fn default() -> Self {
+        Self {
+            up: [0.0, 1.0, 0.0],
+            toward_camera: [0.0, 0.0, 1.0],
+        }
+    }
+}
+
+impl Frame {
+    /// +z up, front camera on −y (Blender's front view).
+    pub fn z_up() -> Self {
+        Self {
+            up: [0.0, 0.0, 1.0],
+            toward_camera: [0.0, -1.0, 0.0],
+        }
+    }
+}
+
 /// An orthographic camera: screen x = `scale`·⟨p − center, right⟩ + width/2, screen y =
 /// height/2 − `scale`·⟨p − center, up⟩ (row 0 at the top), depth = ⟨p − center, forward⟩
 /// (smaller is nearer).
@@ -64,17 +95,37 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// A camera looking in direction `view` at `center` with the given scale.
+    /// A camera looking in direction `view` at `center` with the given scale, in the default
+    /// world frame (+y up, front camera on +z).
     pub fn new(view: View, center: [f64; 3], scale: f64, width: u32, height: u32) -> Self {
+        Self::with_frame(view, Frame::default(), center, scale, width, height)
+    }
+
+    /// A camera looking in direction `view` (angles relative to `frame`) at `center`.
+    pub fn with_frame(
+        view: View,
+        frame: Frame,
+        center: [f64; 3],
+        scale: f64,
+        width: u32,
+        height: u32,
+    ) -> Self {
         let (yaw, pitch) = view.angles();
         let (yaw, pitch) = (yaw.to_radians(), pitch.to_radians());
-        let eye = [
-            yaw.sin() * pitch.cos(),
-            pitch.sin(),
-            yaw.cos() * pitch.cos(),
-        ];
+        let u0 = normalize(frame.up);
+        let d = dot(frame.toward_camera, u0);
+        let t0 = normalize([
+            frame.toward_camera[0] - d * u0[0],
+            frame.toward_camera[1] - d * u0[1],
+            frame.toward_camera[2] - d * u0[2],
+        ]);
+        let r0 = cross(u0, t0);
+        let mut eye = [0.0; 3];
+        for k in 0..3 {
+            eye[k] = pitch.cos() * (yaw.sin() * r0[k] + yaw.cos() * t0[k]) + pitch.sin() * u0[k];
+        }
         let forward = eye.map(|x| -x);
-        let right = normalize(cross(forward, [0.0, 1.0, 0.0]));
+        let right = normalize(cross(forward, u0));
         let up = cross(right, forward);
         Self {
             center,
@@ -90,13 +141,25 @@ impl Camera {
     /// A camera whose image of the mesh fills the picture up to a relative `margin` on each
     /// side (0.05 = 5 %), centred on the projected extent of the vertices.
     pub fn fit(mesh: &TriMesh, view: View, width: u32, height: u32, margin: f64) -> Self {
+        Self::fit_in_frame(mesh, view, Frame::default(), width, height, margin)
+    }
+
+    /// [`Camera::fit`] with view angles relative to `frame`.
+    pub fn fit_in_frame(
+        mesh: &TriMesh,
+        view: View,
+        frame: Frame,
+        width: u32,
+        height: u32,
+        margin: f64,
+    ) -> Self {
         let (lo, hi) = mesh.bounding_box();
         let c0 = [
             0.5 * (lo[0] + hi[0]),
             0.5 * (lo[1] + hi[1]),
             0.5 * (lo[2] + hi[2]),
         ];
-        let mut cam = Self::new(view, c0, 1.0, width, height);
+        let mut cam = Self::with_frame(view, frame, c0, 1.0, width, height);
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
             f64::NEG_INFINITY,

@@ -28,7 +28,7 @@ pub mod texture;
 pub mod transfer;
 mod vec3;
 
-pub use camera::{Camera, View};
+pub use camera::{Camera, Frame, View};
 pub use colormap::{ColorMap, scalar_colors};
 pub use error::{Result, VizError};
 pub use export::{encode_glb, encode_gltf, write_gltf, write_textured_obj};

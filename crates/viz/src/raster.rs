@@ -5,7 +5,7 @@
 use noniso_mesh::TriMesh;
 use noniso_mesh::geometry::{face_normals, vertex_normals};
 
-use crate::camera::{Camera, View};
+use crate::camera::{Camera, Frame, View};
 use crate::error::{Result, VizError};
 use crate::image::{Image, to_rgb8};
 use crate::texture::Texture;
@@ -48,6 +48,8 @@ pub struct RenderOptions {
     pub height: u32,
     /// Viewing direction (default front).
     pub view: View,
+    /// World frame of the views (default +y up, front camera on +z).
+    pub frame: Frame,
     /// Supersampling factor per axis for anti-aliasing; 1 disables it (default 2).
     pub supersample: u32,
     /// Background colour (default white).
@@ -67,6 +69,7 @@ impl Default for RenderOptions {
             width: 512,
             height: 512,
             view: View::Front,
+            frame: Frame::default(),
             supersample: 2,
             background: [255, 255, 255],
             ambient: 0.25,
@@ -108,7 +111,7 @@ pub fn render(mesh: &TriMesh, shading: &Shading<'_>, opts: &RenderOptions) -> Re
             opts.width, opts.height, opts.supersample
         )));
     }
-    let cam = Camera::fit(mesh, opts.view, opts.width, opts.height, opts.margin);
+    let cam = Camera::fit_in_frame(mesh, opts.view, opts.frame, opts.width, opts.height, opts.margin);
     render_with_camera(mesh, shading, &cam, opts)
 }
 

@@ -17,7 +17,8 @@ pub trait Texture: Sync {
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct Checkerboard {
-    /// Squares per unit texture coordinate (default 20: fine enough to show local distortion).
+    /// Squares per unit texture coordinate (default 32: fine enough to show local distortion on
+    /// a whole body; planar UVs span [0, 1] along the longer side).
     pub squares: f64,
     /// Colour of the even squares.
     pub color_a: [f64; 3],
@@ -33,7 +34,7 @@ pub struct Checkerboard {
 impl Default for Checkerboard {
     fn default() -> Self {
         Self {
-            squares: 20.0,
+            squares: 32.0,
             color_a: [0.95, 0.95, 0.95],
             color_b: [0.20, 0.35, 0.75],
             major: 5,

@@ -195,6 +195,12 @@ fn cube_views() {
     assert_eq!(img.get(45, 30), [e; 3]);
     let lit = img.count_not([0, 0, 0]) as f64;
     assert!((lit - 3600.0 / 2f64.sqrt()).abs() < 61.0, "{lit}");
+    // In a z-up frame the front camera is on −y and sees the face y = 0 head-on, with +z up.
+    let mut o = opts(40, 40, View::Front);
+    o.frame = Frame::z_up();
+    let cols: Vec<[f64; 3]> = m.vertices().iter().map(|p| [p[2], 0.0, 0.0]).collect();
+    let img = render(&m, &Shading::VertexColors(&cols), &o).unwrap();
+    assert!(img.get(20, 1)[0] > 240 && img.get(20, 38)[0] < 15, "{:?} {:?}", img.get(20, 1), img.get(20, 38));
     // Side view sees the face x = 1 head-on.
     let img = render(
         &m,
@@ -478,7 +484,15 @@ fn textured_obj_and_gltf_export() {
         assert_eq!(prim.get(&gltf::Semantic::Positions).unwrap().count(), 12);
         assert_eq!(prim.get(&gltf::Semantic::TexCoords(0)).unwrap().count(), 12);
         assert_eq!(g.images().count(), 1);
+        // The workspace's own reader takes it back with the same geometry.
+        let back = noniso_mesh::io::read_mesh(&p).unwrap();
+        assert_eq!((back.n_vertices(), back.n_faces()), (12, 12));
+        for (a, b) in back.vertices().iter().zip(m.vertices()) {
+            assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-6));
+        }
     }
+    let back = noniso_mesh::io::read_mesh(&obj).unwrap();
+    assert_eq!((back.n_vertices(), back.n_faces()), (12, 12));
     assert_eq!(export::base64_encode(b"Man"), "TWFu");
     assert_eq!(export::base64_encode(b"Ma"), "TWE=");
     assert_eq!(export::base64_encode(b"M"), "TQ==");

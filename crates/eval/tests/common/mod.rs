@@ -46,7 +46,10 @@ pub fn mirror(n: usize, m: usize) -> VertexMap {
 /// A surface point on the segment between vertices a and b (weight `t` on b).
 pub fn edge_point(mesh: &TriMesh, a: u32, b: u32, t: f64) -> SurfacePoint {
     for (f, tri) in mesh.faces().iter().enumerate() {
-        if let (Some(ca), Some(cb)) = (tri.iter().position(|&x| x == a), tri.iter().position(|&x| x == b)) {
+        if let (Some(ca), Some(cb)) = (
+            tri.iter().position(|&x| x == a),
+            tri.iter().position(|&x| x == b),
+        ) {
             let mut bary = [0.0; 3];
             bary[ca] = 1.0 - t;
             bary[cb] = t;

@@ -1,19 +1,27 @@
 //! Fast marching on triangulated domains (Kimmel & Sethian 1998, "Computing geodesic paths on
-//! manifolds", PNAS 95): a Dijkstra-like ordered sweep where each vertex is updated from the
-//! triangles whose other two corners are already accepted.
+//! manifolds", PNAS 95(15)): a Dijkstra-like ordered sweep (binary heap) where each vertex is
+//! updated from the triangles whose other two corners are already accepted.
 //!
-//! Update in a triangle (C, A, B) with accepted A, B: the local front model is fitted to T_A,
-//! T_B and evaluated at C; it is used only when it is *causal* (the characteristic through C
-//! enters through the edge AB, and T_C ≥ max(T_A, T_B)); otherwise the edge updates
-//! T_A + |CA|, T_B + |CB| are used. Two local front models are provided ([`FrontModel`]):
-//! the planar front of Kimmel & Sethian and a circular front (a virtual point source at the
-//! intersection of the circles of radius T_A about A and T_B about B, in the unfolded plane).
+//! Update in a triangle (C, A, B) with accepted A, B: a local front model is fitted to T_A and
+//! T_B and evaluated at C; it is used only when it is *causal*, i.e. the characteristic through
+//! C enters the triangle through the edge AB (for the planar model also T_C ≥ max(T_A, T_B));
+//! the edge updates T_A + |CA|, T_B + |CB| are always candidates. Two models ([`FrontModel`]):
+//! - `Planar`: the planar front of Kimmel & Sethian (first order; a few percent near sources).
+//! - `Circular` (default): a virtual point source at the intersection of the circles of radius
+//!   T_A about A and T_B about B in the plane of the triangle. Exact on flat meshes; on curved
+//!   surfaces still first order, but far smaller errors (measured in `tests/geodesic.rs`: unit
+//!   icosphere, max relative error 0.74% at subdivision 5, 1.3% at subdivision 4 — there only at
+//!   the antipode, where all geodesics meet; ≤ 0.82% elsewhere).
 //!
-//! Obtuse corners (Kimmel & Sethian §"obtuse angles"): the triangle is unfolded across the
+//! Obtuse corners (Kimmel & Sethian, "obtuse angles"): the triangle is unfolded across the
 //! opposite edge, strip by strip, until a vertex V appears inside the section of directions
 //! that split the obtuse angle at C into two acute angles; C is then updated from the two acute
 //! virtual triangles (C, A, V) and (C, V, B). The virtual vertex is found once per corner, in
-//! [`FastMarching::new`].
+//! [`FastMarching::new`]. Obtuse corners for which none is found within 32 unfolded triangles
+//! (next to the boundary) use edge updates only.
+//!
+//! Several sources: each vertex carries the label of the source its value came from, and a
+//! triangle update only combines corners with the same label.
 
 use std::collections::BinaryHeap;
 use std::f64::consts::FRAC_PI_2;
@@ -432,7 +440,7 @@ fn adj_mul(b: f64, a: f64, abc: f64, x0: f64, x1: f64) -> (f64, f64) {
 fn planar_update(ta: f64, tb: f64, b: f64, a: f64, cos_c: f64) -> Option<f64> {
     let abc = a * b * cos_c;
     let det = a * a * b * b * (1.0 - cos_c * cos_c);
-    if det <= 0.0 {
+    if det.is_nan() || det <= 0.0 {
         return None;
     }
     let alpha = a * a + b * b - 2.0 * abc; // det · 1ᵀQ1 = |AB|²
@@ -462,7 +470,7 @@ fn planar_update(ta: f64, tb: f64, b: f64, a: f64, cos_c: f64) -> Option<f64> {
 fn circular_update(ta: f64, tb: f64, b: f64, a: f64, cos_c: f64) -> Option<f64> {
     let abc = a * b * cos_c;
     let det = a * a * b * b * (1.0 - cos_c * cos_c);
-    if det <= 0.0 {
+    if det.is_nan() || det <= 0.0 {
         return None;
     }
     let r0 = b * b - ta * ta;

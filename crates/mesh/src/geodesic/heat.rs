@@ -4,7 +4,8 @@
 //! costs two triangular solve pairs and two sparse products.
 //!
 //! 1. (A + t W) u = δ, with A the lumped mass, W the PSD weak cotangent Laplacian and
-//!    t = t_coef · h², h the mean edge length.
+//!    t = t_coef · h², h the mean edge length. On meshes with boundary, by default u is the mean
+//!    of this (Neumann) solution and the Dirichlet one (u = 0 on the boundary).
 //! 2. X = −∇u / |∇u| per face (faces where ∇u vanishes get X = 0).
 //! 3. W φ = D X with D the weak divergence (W = D G). W is singular (constants); we factor
 //!    W + ε A with ε = 1e-8 / area(M), which changes the solution by a relative O(ε / λ₁) (λ₁ the
@@ -31,22 +32,58 @@ use crate::trimesh::{TriMesh, dist};
 #[non_exhaustive]
 pub struct HeatOptions {
     /// Time-step coefficient: the diffusion time is t = `t_coef` · h², h the mean edge length
-    /// (Crane et al. 2013, §3.2.4, "t = m h²" with m = 1). Default 1.0. Larger values give
+    /// (Crane et al. 2013: t = m h² with m = 1). Default 1.0. Larger values give
     /// smoother (less accurate, more robust to bad meshes) distances.
     pub t_coef: f64,
+    /// Boundary condition of the heat step on meshes with boundary (Crane et al. 2013,
+    /// "Boundary conditions"). Default [`HeatBoundary::Averaged`]. Ignored on closed meshes.
+    pub boundary: HeatBoundary,
+}
+
+/// Boundary condition of the heat step (the Poisson step always uses the natural, Neumann,
+/// condition).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeatBoundary {
+    /// Zero normal derivative (the natural condition of the weak Laplacian): level sets bend to
+    /// meet the boundary at right angles, which distorts distances near it.
+    Neumann,
+    /// u = ½ (u_Neumann + u_Dirichlet) with u_Dirichlet = 0 on the boundary: the two errors
+    /// largely cancel (Crane et al. 2013). Costs a second factorization. Default.
+    #[default]
+    Averaged,
 }
 
 impl Default for HeatOptions {
     fn default() -> Self {
-        Self { t_coef: 1.0 }
+        Self {
+            t_coef: 1.0,
+            boundary: HeatBoundary::default(),
+        }
     }
 }
 
 impl HeatOptions {
-    /// Options with the given time-step coefficient.
+    /// Options with the given time-step coefficient (other fields default).
     pub fn with_t_coef(t_coef: f64) -> Self {
-        Self { t_coef }
+        Self {
+            t_coef,
+            ..Self::default()
+        }
     }
+
+    /// These options with the given boundary condition.
+    pub fn boundary(mut self, boundary: HeatBoundary) -> Self {
+        self.boundary = boundary;
+        self
+    }
+}
+
+/// Cholesky factor of the heat matrix restricted to interior vertices (Dirichlet condition).
+#[derive(Debug)]
+struct DirichletHeat {
+    /// Interior vertex of each row of the restricted system.
+    interior: Vec<u32>,
+    llt: Llt<usize, f64>,
 }
 
 /// What [`HeatSolver::new`] set up.
@@ -69,6 +106,7 @@ pub struct HeatSolver {
     gradient: SparseMat,
     divergence: SparseMat,
     heat: Llt<usize, f64>,
+    dirichlet: Option<DirichletHeat>,
     poisson: Llt<usize, f64>,
     /// Connected component of each vertex.
     component: Vec<u32>,
@@ -128,6 +166,44 @@ impl HeatSolver {
             })
         };
         let heat = factor(&heat_mat, "A + tW")?;
+        let dirichlet = if opts.boundary == HeatBoundary::Averaged && !mesh.is_closed() {
+            let mut on_boundary = vec![false; mesh.n_vertices()];
+            for lp in mesh.boundary_loops() {
+                for &b in lp {
+                    on_boundary[b as usize] = true;
+                }
+            }
+            let interior: Vec<u32> = (0..mesh.n_vertices() as u32)
+                .filter(|&i| !on_boundary[i as usize])
+                .collect();
+            if interior.is_empty() {
+                None
+            } else {
+                let mut row = vec![usize::MAX; mesh.n_vertices()];
+                for (k, &i) in interior.iter().enumerate() {
+                    row[i as usize] = k;
+                }
+                let hm = heat_mat.as_ref();
+                let mut t = Vec::with_capacity(hm.compute_nnz());
+                for col in 0..hm.ncols() {
+                    if row[col] == usize::MAX {
+                        continue;
+                    }
+                    for (&r, &val) in hm.row_idx_of_col_raw(col).iter().zip(hm.val_of_col(col)) {
+                        if row[r] != usize::MAX {
+                            t.push((row[r], row[col], val));
+                        }
+                    }
+                }
+                let sub = sparse_from_triplets(interior.len(), interior.len(), &t);
+                Some(DirichletHeat {
+                    llt: factor(&sub, "A + tW (Dirichlet, interior vertices)")?,
+                    interior,
+                })
+            }
+        } else {
+            None
+        };
         let poisson = factor(&poisson_mat, "W + εA")?;
         let gradient = face_gradient(mesh);
         let divergence = weak_divergence(mesh, &gradient);
@@ -147,6 +223,7 @@ impl HeatSolver {
             gradient,
             divergence,
             heat,
+            dirichlet,
             poisson,
             component,
             n_components: topo.n_components,
@@ -232,7 +309,18 @@ impl HeatSolver {
         let n = self.n_vertices;
         let mut u = faer::Mat::<f64>::from_fn(n, 1, |i, _| delta[i]);
         self.heat.solve_in_place(u.as_mut());
-        let uu: Vec<f64> = (0..n).map(|i| u[(i, 0)]).collect();
+        let mut uu: Vec<f64> = (0..n).map(|i| u[(i, 0)]).collect();
+        if let Some(dh) = &self.dirichlet {
+            let m = dh.interior.len();
+            let mut ud = faer::Mat::<f64>::from_fn(m, 1, |k, _| delta[dh.interior[k] as usize]);
+            dh.llt.solve_in_place(ud.as_mut());
+            for x in &mut uu {
+                *x *= 0.5;
+            }
+            for (k, &i) in dh.interior.iter().enumerate() {
+                uu[i as usize] += 0.5 * ud[(k, 0)];
+            }
+        }
         let mut g = spmv(&self.gradient, &uu);
         for x in g.chunks_exact_mut(3) {
             let l = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();

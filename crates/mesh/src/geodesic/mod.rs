@@ -19,7 +19,7 @@ mod heat;
 
 pub use dijkstra::{DijkstraGraph, dijkstra_distances};
 pub use fmm::{FastMarching, FrontModel, fast_marching_distances};
-pub use heat::{HeatInfo, HeatOptions, HeatSolver};
+pub use heat::{HeatBoundary, HeatInfo, HeatOptions, HeatSolver};
 
 use std::cmp::Ordering;
 

@@ -1,0 +1,226 @@
+//! §5.2.2 shapes-to-images preprocessing, the metric alignment layer and Siamese learning.
+
+mod common;
+use common::*;
+use faer::Mat;
+use noniso_gw::*;
+use noniso_mesh::TriMesh;
+use noniso_mesh::operators::{cotan_laplacian, spmv};
+
+/// UV ellipsoid with semi-axes (a, b, c): `rings` latitude rings, `seg` longitudes, two poles.
+fn ellipsoid(a: f64, b: f64, c: f64, rings: usize, seg: usize) -> TriMesh {
+    let mut v = vec![[0.0, 0.0, c]];
+    for r in 1..=rings {
+        let th = std::f64::consts::PI * r as f64 / (rings + 1) as f64;
+        for s in 0..seg {
+            let ph = 2.0 * std::f64::consts::PI * s as f64 / seg as f64;
+            v.push([a * th.sin() * ph.cos(), b * th.sin() * ph.sin(), c * th.cos()]);
+        }
+    }
+    v.push([0.0, 0.0, -c]);
+    let south = (v.len() - 1) as u32;
+    let id = |r: usize, s: usize| (1 + (r - 1) * seg + s % seg) as u32;
+    let mut f = Vec::new();
+    for s in 0..seg {
+        f.push([0, id(1, s), id(1, s + 1)]);
+        f.push([south, id(rings, s + 1), id(rings, s)]);
+    }
+    for r in 1..rings {
+        for s in 0..seg {
+            f.push([id(r, s), id(r + 1, s), id(r + 1, s + 1)]);
+            f.push([id(r, s), id(r + 1, s + 1), id(r, s + 1)]);
+        }
+    }
+    TriMesh::new(v, f).unwrap()
+}
+
+#[test]
+fn conformal_factor_solves_the_poisson_problem_and_has_the_right_sign() {
+    let m = ellipsoid(1.0, 1.0, 2.5, 24, 32);
+    let phi = vertex_conformal_factor(&m).unwrap();
+    // W φ = K_target − K.
+    let k = noniso_mesh::geometry::vertex_angle_defects(&m);
+    let a = m.vertex_dual_areas();
+    let (kt, at): (f64, f64) = (k.iter().sum(), a.iter().sum());
+    let wphi = spmv(&cotan_laplacian(&m), &phi);
+    let mut res = 0.0f64;
+    for v in 0..m.n_vertices() {
+        res = res.max((wphi[v] - (kt * a[v] / at - k[v])).abs());
+    }
+    assert!(res < 1e-9, "residual {res}");
+    let mean: f64 = phi.iter().zip(a).map(|(p, w)| p * w).sum::<f64>() / at;
+    assert!(mean.abs() < 1e-12);
+    // Prolate ellipsoid: poles are more curved than the equator, so φ is lower there.
+    let pole = phi[0];
+    let eq = phi[1 + 12 * 32];
+    assert!(pole < eq - 0.3, "pole {pole} equator {eq}");
+    // On a sphere the curvature is already uniform: φ is nearly constant.
+    let s = ellipsoid(1.0, 1.0, 1.0, 24, 32);
+    let ps = vertex_conformal_factor(&s).unwrap();
+    let spread = ps.iter().cloned().fold(f64::MIN, f64::max) - ps.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread < 0.1 * (eq - pole), "sphere spread {spread}");
+}
+
+#[test]
+fn knn_dijkstra_follows_the_curve_and_joins_components() {
+    // Points on a half circle: graph distance between the ends ~ π (not the chord 2).
+    let n = 60;
+    let mut p: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let t = std::f64::consts::PI * i as f64 / (n - 1) as f64;
+            [t.cos(), t.sin(), 0.0]
+        })
+        .collect();
+    let (d, scale) = knn_geodesic_distances(&p, 5).unwrap();
+    assert!((scale - std::f64::consts::PI).abs() < 0.01, "{scale}");
+    assert!((d[(0, n - 1)] - 1.0).abs() < 1e-12);
+    assert!((d[(0, 30)] - 30.0 / 59.0).abs() < 0.01);
+    // A far-away second cluster: still connected, finite distances.
+    p.extend((0..5).map(|i| [10.0 + 0.01 * i as f64, 0.0, 0.0]));
+    let (d, _) = knn_geodesic_distances(&p, 5).unwrap();
+    assert!(d.col_iter().all(|c| c.iter().all(|x| x.is_finite())));
+    for i in 0..p.len() {
+        assert_eq!(d[(i, i)], 0.0);
+        for j in 0..p.len() {
+            assert_eq!(d[(i, j)], d[(j, i)]);
+        }
+    }
+}
+
+#[test]
+fn even_sampling_and_features() {
+    let m = ellipsoid(1.0, 1.5, 2.0, 16, 24);
+    let mut o = SamplingOptions::with_n(120);
+    o.seed = 3;
+    let s = sample_shape(&m, &o).unwrap();
+    let n = s.points.len();
+    assert!(n >= 115 && n <= 120, "{n}");
+    assert!((s.mu.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    // Cluster areas near the average (each cluster holds ~10 random samples).
+    let avg = 1.0 / n as f64;
+    assert!(s.mu.iter().all(|&x| x < 3.0 * avg && x > 0.1 * avg), "{:?}", s.mu);
+    // Much more even than the raw random samples: nearest-neighbour distances vary little.
+    let nnd: Vec<f64> = (0..n)
+        .map(|i| {
+            (0..n)
+                .filter(|&j| j != i)
+                .map(|j| {
+                    let (a, b) = (s.positions[i], s.positions[j]);
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let mean = nnd.iter().sum::<f64>() / n as f64;
+    let minr = nnd.iter().cloned().fold(f64::INFINITY, f64::min) / mean;
+    assert!(minr > 0.3, "two samples nearly coincide: {minr}");
+    let f = shape_features(&m, &s).unwrap();
+    assert_eq!((f.nrows(), f.ncols()), (n, 2));
+    assert!(f.col_iter().all(|c| c.iter().all(|x| x.is_finite())));
+    let mut fs = vec![f];
+    let (mu, sd) = standardize_features(&mut fs);
+    assert_eq!(mu.len(), 2);
+    assert!(sd.iter().all(|&x| x > 0.0));
+    let m0: f64 = (0..n).map(|i| fs[0][(i, 0)]).sum::<f64>() / n as f64;
+    assert!(m0.abs() < 1e-12);
+}
+
+fn small_layer(side: usize, alpha: f64) -> MetricAlignmentLayer {
+    let mut o = LayerOptions::default();
+    o.grid.side = side;
+    o.initial = GwOptions::with(alpha, 20);
+    o.warm = GwOptions::with(alpha, 3);
+    o.warm.sinkhorn = SinkhornOptions::with_tol(1e-13);
+    MetricAlignmentLayer::new(o)
+}
+
+#[test]
+fn layer_images_and_gradient() {
+    let mut r = rng(31);
+    let n = 14;
+    let layer = small_layer(4, 0.05);
+    let d = dist(&points(&mut r, n, 3));
+    let mu = random_measure(&mut r, n);
+    // f = [1, x]: channel 0 must map to the constant image 1 (Γμ = 1).
+    let fx: Vec<f64> = (0..n).map(|_| rand::Rng::random::<f64>(&mut r)).collect();
+    let f = Mat::from_fn(n, 2, |i, c| if c == 0 { 1.0 } else { fx[i] });
+    let x = LayerInput { d: d.as_ref(), mu: &mu, features: f.as_ref() };
+    let st = layer.initial_state(&x).unwrap();
+    let out = layer.forward(&x, &st).unwrap();
+    for i in 0..16 {
+        assert!((out.images[(i, 0)] - 1.0).abs() < 1e-10);
+    }
+    assert_eq!(out.channel(4, 1)[(1, 2)], out.images[(6, 1)]);
+    // L = ⟨W, f0⟩: backward vs central differences on a symmetric pair of D0 entries.
+    let w = random_mat(&mut r, 16, 2, -1.0, 1.0);
+    let g = layer.backward(&out, w.as_ref()).unwrap();
+    let eval = |i: usize, j: usize, h: f64| {
+        let mut l2 = layer.clone();
+        let mut d0 = layer.d0().to_owned();
+        d0[(i, j)] += h;
+        d0[(j, i)] += h;
+        l2.set_d0(d0).unwrap();
+        let o = l2.forward(&x, &st).unwrap();
+        let mut s = 0.0;
+        for c in 0..2 {
+            for p in 0..16 {
+                s += w[(p, c)] * o.images[(p, c)];
+            }
+        }
+        s
+    };
+    for (i, j) in [(1, 9), (3, 14), (0, 5)] {
+        let h = 1e-5;
+        let fd = (eval(i, j, h) - eval(i, j, -h)) / (2.0 * h);
+        let an = g.d_d0_sym[(i, j)];
+        assert!(an.abs() > 1e-6, "zero gradient at ({i}, {j})");
+        assert!((fd - an).abs() < 1e-5 * an.abs() + 1e-10, "({i},{j}): fd {fd} analytic {an}");
+    }
+}
+
+#[test]
+fn siamese_training_decreases_the_hinge_loss() {
+    let mut r = rng(41);
+    let n = 18;
+    // Two classes of point clouds (flat vs elongated), with class-typical features.
+    let mut ds = Vec::new();
+    let mut fs = Vec::new();
+    let mut labels = Vec::new();
+    for s in 0..4 {
+        let class = s % 2;
+        let pts: Vec<Vec<f64>> = (0..n)
+            .map(|_| {
+                let (a, b) = (rand::Rng::random::<f64>(&mut r), rand::Rng::random::<f64>(&mut r));
+                if class == 0 { vec![a, b, 0.0] } else { vec![3.0 * a, 0.5 * b, 0.2 * a * b] }
+            })
+            .collect();
+        let f = Mat::from_fn(n, 1, |i, _| if class == 0 { pts[i][0] } else { 1.0 - pts[i][0] / 3.0 });
+        ds.push(dist(&pts));
+        fs.push(f);
+        labels.push(class);
+    }
+    let mu = uniform(n);
+    let inputs: Vec<LayerInput<'_>> = (0..4)
+        .map(|s| LayerInput { d: ds[s].as_ref(), mu: &mu, features: fs[s].as_ref() })
+        .collect();
+    let mut layer = small_layer(4, 0.03);
+    layer.options.warm.sinkhorn = SinkhornOptions::with_tol(1e-10);
+    let margin = 0.5;
+    let before = siamese_loss(&layer, &inputs, &labels, margin).unwrap();
+    let mut o = SiameseOptions::default();
+    o.margin = margin;
+    o.learning_rate = 0.02;
+    o.epochs = 20;
+    o.all_pairs = true;
+    let hist = train_siamese(&mut layer, &inputs, &labels, &o).unwrap();
+    let after = siamese_loss(&layer, &inputs, &labels, margin).unwrap();
+    assert_eq!(hist.steps, 20);
+    // The random-pair schedule of §5.3 runs too (one step per pair with a positive loss).
+    let mut l2 = small_layer(4, 0.03);
+    let mut o2 = o.clone();
+    o2.all_pairs = false;
+    o2.epochs = 3;
+    let h2 = train_siamese(&mut l2, &inputs, &labels, &o2).unwrap();
+    assert_eq!(h2.epoch_losses.len(), 3);
+    assert!(after < 0.9 * before, "loss before {before}, after {after}, history {:?}", hist.epoch_losses);
+}
