@@ -1,6 +1,9 @@
 //! `noniso`: the command-line tool. Each subcommand lives in its own module; `--json` prints a
 //! self-describing machine-readable result on stdout.
 
+mod basis;
+mod common;
+mod dnd;
 mod info;
 mod util;
 
@@ -20,12 +23,21 @@ struct Cli {
 enum Command {
     /// Counts, area, components, boundary loops, genus and the validation report of a mesh.
     Info(info::Args),
+    /// Laplace–Beltrami eigenpairs as .npz (evals, evecs, mass).
+    Basis(basis::Args),
+    /// Functional map -> pointwise map (nearest neighbour or precise projection).
+    Convert(dnd::ConvertArgs),
+    /// DND: deblur a functional map or denoise a pointwise map (thesis ch. 2).
+    Dnd(dnd::DndArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Basis(a) => basis::run(a),
+        Command::Convert(a) => dnd::run_convert(a),
+        Command::Dnd(a) => dnd::run_dnd(a),
     };
     match res {
         Ok(code) => code,

@@ -182,45 +182,51 @@ fn layer_images_and_gradient() {
 fn siamese_training_decreases_the_hinge_loss() {
     let mut r = rng(41);
     let n = 18;
-    // Two classes of point clouds (flat vs elongated), with class-typical features.
+    // Class 0: two different random planar clouds with feature f = x (their images differ);
+    // class 1: a cloud whose features are offset by 5, so it is beyond the margin from class 0.
     let mut ds = Vec::new();
     let mut fs = Vec::new();
-    let mut labels = Vec::new();
-    for s in 0..4 {
-        let class = s % 2;
+    let labels = vec![0, 0, 1];
+    for s in 0..3 {
         let pts: Vec<Vec<f64>> = (0..n)
-            .map(|_| {
-                let (a, b) = (rand::Rng::random::<f64>(&mut r), rand::Rng::random::<f64>(&mut r));
-                if class == 0 { vec![a, b, 0.0] } else { vec![3.0 * a, 0.5 * b, 0.2 * a * b] }
-            })
+            .map(|_| vec![rand::Rng::random::<f64>(&mut r), rand::Rng::random::<f64>(&mut r), 0.0])
             .collect();
-        let f = Mat::from_fn(n, 1, |i, _| if class == 0 { pts[i][0] } else { 1.0 - pts[i][0] / 3.0 });
+        let off = if s == 2 { 5.0 } else { 0.0 };
+        fs.push(Mat::from_fn(n, 1, |i, _| pts[i][0] + off));
         ds.push(dist(&pts));
-        fs.push(f);
-        labels.push(class);
     }
     let mu = uniform(n);
-    let inputs: Vec<LayerInput<'_>> = (0..4)
+    let inputs: Vec<LayerInput<'_>> = (0..3)
         .map(|s| LayerInput { d: ds[s].as_ref(), mu: &mu, features: fs[s].as_ref() })
         .collect();
     let mut layer = small_layer(4, 0.03);
     layer.options.warm.sinkhorn = SinkhornOptions::with_tol(1e-10);
-    let margin = 0.5;
+    let margin = 1.0;
     let before = siamese_loss(&layer, &inputs, &labels, margin).unwrap();
+    assert!(before > 0.01, "toy set already solved: {before}");
     let mut o = SiameseOptions::default();
     o.margin = margin;
-    o.learning_rate = 0.02;
+    o.learning_rate = 0.05;
     o.epochs = 20;
     o.all_pairs = true;
     let hist = train_siamese(&mut layer, &inputs, &labels, &o).unwrap();
     let after = siamese_loss(&layer, &inputs, &labels, margin).unwrap();
     assert_eq!(hist.steps, 20);
-    // The random-pair schedule of §5.3 runs too (one step per pair with a positive loss).
+    assert!(after < 0.8 * before, "loss before {before}, after {after}, history {:?}", hist.epoch_losses);
+    // D0 stays a symmetric, non-negative matrix with zero diagonal.
+    let d0 = layer.d0();
+    for i in 0..16 {
+        assert_eq!(d0[(i, i)], 0.0);
+        for j in 0..16 {
+            assert_eq!(d0[(i, j)], d0[(j, i)]);
+            assert!(d0[(i, j)] >= 0.0);
+        }
+    }
+    // The random-pair schedule of §5.3 runs too.
     let mut l2 = small_layer(4, 0.03);
     let mut o2 = o.clone();
     o2.all_pairs = false;
     o2.epochs = 3;
     let h2 = train_siamese(&mut l2, &inputs, &labels, &o2).unwrap();
     assert_eq!(h2.epoch_losses.len(), 3);
-    assert!(after < 0.9 * before, "loss before {before}, after {after}, history {:?}", hist.epoch_losses);
 }

@@ -132,11 +132,11 @@ impl HeatSolver {
     /// Builds the operators of `mesh` and factors A + tW and W + εA.
     ///
     /// # Errors
-    /// [`MeshError::Numerical`] when `t_coef` is not positive and finite or a Cholesky
-    /// factorization fails (degenerate geometry).
+    /// [`MeshError::InvalidArgument`] when `t_coef` is not positive and finite;
+    /// [`MeshError::Numerical`] when a Cholesky factorization fails (degenerate geometry).
     pub fn new(mesh: &TriMesh, opts: &HeatOptions) -> Result<Self> {
         if !(opts.t_coef.is_finite() && opts.t_coef > 0.0) {
-            return Err(MeshError::Numerical(format!(
+            return Err(MeshError::InvalidArgument(format!(
                 "heat method: t_coef must be positive and finite, got {}",
                 opts.t_coef
             )));

@@ -46,7 +46,7 @@ pub enum GeodesicMethod {
 /// once and shared by all rows.
 ///
 /// # Errors
-/// [`MeshError::Map`] when a source index is out of range; [`MeshError::Numerical`] when the
+/// [`MeshError::InvalidArgument`] when a source index is out of range; [`MeshError::Numerical`] when the
 /// heat method's factorization fails.
 pub fn distance_matrix(
     mesh: &TriMesh,
@@ -77,7 +77,7 @@ pub(crate) fn check_sources(mesh: &TriMesh, sources: &[u32]) -> Result<()> {
         .enumerate()
         .find(|(_, s)| **s as usize >= mesh.n_vertices())
     {
-        return Err(MeshError::Map(format!(
+        return Err(MeshError::InvalidArgument(format!(
             "geodesic source {i} is vertex {s} but the mesh has {} vertices",
             mesh.n_vertices()
         )));

@@ -1,0 +1,140 @@
+//! Inputs shared by several subcommands: meshes (validated, optionally repaired, scaled to unit
+//! area), Laplace bases (computed or loaded), functional maps (.npy) and map files.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use faer::Mat;
+use noniso_mesh::io::{maps, npy, read_mesh_with};
+use noniso_mesh::{MeshOptions, TriMesh};
+use noniso_spectral::{EigenOptions, LaplaceBasis};
+
+use crate::util::CliError;
+
+/// Mesh-loading flags.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MeshFlags {
+    /// Repair what is safely repairable (duplicate faces, bow-tie vertices, unreferenced
+    /// vertices) instead of refusing the mesh.
+    #[arg(long)]
+    pub repair: bool,
+}
+
+/// Loads a mesh with the flags' policy and scales it to unit total area (functional maps and
+/// bases are defined on unit-area meshes so that C12 files do not depend on units).
+pub fn load_mesh(path: &Path, flags: &MeshFlags) -> Result<TriMesh, CliError> {
+    let opts = if flags.repair {
+        MeshOptions::repairing()
+    } else {
+        MeshOptions::default()
+    };
+    let (m, log) = read_mesh_with(path, &opts)?;
+    if !log.is_empty() {
+        eprintln!(
+            "noniso: repaired {}: dropped {} vertices and {} faces, split {} vertices",
+            path.display(),
+            log.removed_vertices.len(),
+            log.removed_faces.len(),
+            log.split_vertices.len()
+        );
+    }
+    if m.n_components() > 1 {
+        return Err(format!(
+            "{}: the mesh has {} connected components; correspondence needs a connected mesh",
+            path.display(),
+            m.n_components()
+        )
+        .into());
+    }
+    Ok(m.scaled_to_unit_area().0)
+}
+
+/// A basis of `k` functions: loaded from `.npz` when `path` is given (checked against the
+/// mesh), computed otherwise. Returns the basis and the seconds spent.
+pub fn basis_for(
+    mesh: &TriMesh,
+    k: usize,
+    path: Option<&PathBuf>,
+) -> Result<(LaplaceBasis, f64), CliError> {
+    let t = Instant::now();
+    let b = match path {
+        Some(p) => {
+            let b = LaplaceBasis::load_npz(p)?;
+            if b.n_vertices() != mesh.n_vertices() {
+                return Err(format!(
+                    "{}: basis has {} vertices but the mesh has {}",
+                    p.display(),
+                    b.n_vertices(),
+                    mesh.n_vertices()
+                )
+                .into());
+            }
+            if b.k() < k {
+                return Err(
+                    format!("{}: basis has {} functions, {k} needed", p.display(), b.k()).into(),
+                );
+            }
+            b
+        }
+        None => LaplaceBasis::compute(mesh, k, &EigenOptions::default())?.0,
+    };
+    Ok((b, t.elapsed().as_secs_f64()))
+}
+
+/// Reads a functional map from `.npy` (2-D, k1 × k2).
+pub fn read_fmap(path: &Path) -> Result<Mat<f64>, CliError> {
+    let a = npy::read_npy(path)?;
+    let [r, c] = a.shape[..] else {
+        return Err(format!(
+            "{}: a functional map is 2-D, found shape {:?}",
+            path.display(),
+            a.shape
+        )
+        .into());
+    };
+    if let Some(i) = a.data.iter().position(|x| !x.is_finite()) {
+        return Err(format!(
+            "{}: entry ({}, {}) is {}",
+            path.display(),
+            i / c,
+            i % c,
+            a.data[i]
+        )
+        .into());
+    }
+    Ok(Mat::from_fn(r, c, |i, j| a.data[i * c + j]))
+}
+
+/// Writes a dense matrix as `.npy` (C order).
+pub fn write_fmap(path: &Path, m: &Mat<f64>) -> Result<(), CliError> {
+    let (r, c) = (m.nrows(), m.ncols());
+    let mut d = Vec::with_capacity(r * c);
+    for i in 0..r {
+        for j in 0..c {
+            d.push(m[(i, j)]);
+        }
+    }
+    npy::write_npy(path, &[r, c], &d)?;
+    Ok(())
+}
+
+/// Map output format by extension: `.mtx` → Matrix Market P12; anything else → precise-map text
+/// (or a vertex map when `vertex` is set).
+pub fn write_map(
+    path: &Path,
+    map: &noniso_mesh::PreciseMap,
+    target: &TriMesh,
+    vertex: bool,
+) -> Result<(), CliError> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mtx"))
+    {
+        maps::write_precise_map_mtx(path, map, target)?;
+    } else if vertex {
+        maps::write_vertex_map(path, &map.to_vertex_map(target), false)?;
+    } else {
+        maps::write_precise_map(path, map, target)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,256 @@
+//! `noniso dnd` (deblur a functional map or denoise a pointwise map, thesis §2.1) and
+//! `noniso convert` (functional → pointwise map by nearest neighbour or precise projection).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use noniso_mesh::io::maps;
+use noniso_refine::dnd::{DndOptions, DndResult, Recovery, deblur, denoise};
+use noniso_refine::fmap::{vertex_map_adjoint, vertex_map_obcs12};
+use serde_json::{Value, json};
+
+use crate::common::{MeshFlags, basis_for, load_mesh, read_fmap, write_map};
+use crate::util::{CliError, print_json};
+
+/// Arguments of `noniso dnd`.
+#[derive(Debug, clap::Args)]
+pub struct DndArgs {
+    /// Source mesh M1.
+    pub src: PathBuf,
+    /// Target mesh M2.
+    pub tgt: PathBuf,
+    /// Functional map C12 (.npy, k1 × k2) to deblur.
+    #[arg(long, conflicts_with = "map", required_unless_present = "map")]
+    pub fmap: Option<PathBuf>,
+    /// Pointwise map M1 → M2 to denoise (vertex map or precise map file).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// The vertex map given with --map is 1-based (the published .map files, except BIM's).
+    #[arg(long)]
+    pub one_based: bool,
+    /// Source basis size k1 (default: rows of C12, or 60 for --map; Fig. 2.3 uses 50–60).
+    #[arg(long)]
+    pub k1: Option<usize>,
+    /// Target basis size k2 (default: columns of C12, or 50 for --map; Fig. 2.3 uses 50).
+    #[arg(long)]
+    pub k2: Option<usize>,
+    /// ICP iterations with DND's recovery inside (§2.3.1).
+    #[arg(long, default_value_t = 0)]
+    pub icp: usize,
+    /// Unconstrained C12 update in ICP instead of the orthonormal (Procrustes) one.
+    #[arg(long)]
+    pub icp_free: bool,
+    /// Vertex-to-vertex recovery (nearest vertex, §2.2.3) instead of the precise map.
+    #[arg(long)]
+    pub vertex: bool,
+    /// Precomputed source basis (.npz from `noniso basis`).
+    #[arg(long)]
+    pub basis_src: Option<PathBuf>,
+    /// Precomputed target basis (.npz).
+    #[arg(long)]
+    pub basis_tgt: Option<PathBuf>,
+    /// Output map (precise-map text; `.mtx` for Matrix Market; a vertex map with --vertex).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Print a JSON report.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub mesh_flags: MeshFlags,
+}
+
+fn report(r: &DndResult, t_load: f64, t_basis: f64, t_total: f64) -> Value {
+    let p = r.info.projection.as_ref();
+    json!({
+        "k1": r.info.k1,
+        "k2": r.info.k2,
+        "energy": r.info.history.last().map(|h| h.energy),
+        "history": r.info.history.iter().map(|h| json!({"energy": h.energy, "changed_fraction": h.changed_fraction, "k1": h.k.0, "k2": h.k.1})).collect::<Vec<_>>(),
+        "projection": p.map(|s| json!({
+            "queries": s.n_queries,
+            "faces": s.n_faces,
+            "faces_examined_mean": s.faces_examined_mean,
+            "faces_examined_max": s.faces_examined_max,
+            "fraction_faces_examined": s.fraction_faces_examined,
+            "method": format!("{:?}", s.face_method),
+        })),
+        "timings": {
+            "load_s": t_load,
+            "basis_s": t_basis,
+            "setup_s": r.info.time_setup_s,
+            "projection_s": r.info.time_projection_s,
+            "dnd_s": r.info.time_total_s,
+            "total_s": t_total,
+        },
+    })
+}
+
+pub fn run_dnd(a: DndArgs) -> Result<ExitCode, CliError> {
+    let t0 = Instant::now();
+    let src = load_mesh(&a.src, &a.mesh_flags)?;
+    let tgt = load_mesh(&a.tgt, &a.mesh_flags)?;
+    let t_load = t0.elapsed().as_secs_f64();
+    let opts = DndOptions::default()
+        .with_icp(a.icp)
+        .with_icp_orthogonal(!a.icp_free)
+        .with_recovery(if a.vertex {
+            Recovery::VertexToVertex
+        } else {
+            Recovery::Precise
+        });
+    let (res, t_basis, mode) = if let Some(fp) = &a.fmap {
+        let mut c = read_fmap(fp)?;
+        let (k1, k2) = (a.k1.unwrap_or(c.nrows()), a.k2.unwrap_or(c.ncols()));
+        if k1 > c.nrows() || k2 > c.ncols() {
+            return Err(format!(
+                "{}: C12 is {}×{}, cannot use k1 = {k1}, k2 = {k2}",
+                fp.display(),
+                c.nrows(),
+                c.ncols()
+            )
+            .into());
+        }
+        c = c.subrows(0, k1).subcols(0, k2).to_owned();
+        let (b1, t1) = basis_for(&src, k1, a.basis_src.as_ref())?;
+        let (b2, t2) = basis_for(&tgt, k2, a.basis_tgt.as_ref())?;
+        (deblur(&c, &b1, &b2, &tgt, &opts)?, t1 + t2, "deblur")
+    } else {
+        let mp = a.map.as_ref().expect("clap requires --fmap or --map");
+        let noisy = maps::read_map(mp, &src, &tgt, a.one_based)?.to_precise(&tgt);
+        let (k1, k2) = (a.k1.unwrap_or(60), a.k2.unwrap_or(50));
+        let (b1, t1) = basis_for(&src, k1, a.basis_src.as_ref())?;
+        let (b2, t2) = basis_for(&tgt, k2, a.basis_tgt.as_ref())?;
+        (
+            denoise(&noisy, &b1, &b2, &tgt, k1, k2, &opts)?,
+            t1 + t2,
+            "denoise",
+        )
+    };
+    write_map(&a.output, &res.map, &tgt, a.vertex)?;
+    let mut out = report(&res, t_load, t_basis, t0.elapsed().as_secs_f64());
+    out["mode"] = json!(mode);
+    out["recovery"] = json!(if a.vertex { "vertex" } else { "precise" });
+    out["output"] = json!(a.output.display().to_string());
+    if a.json {
+        print_json(&out);
+    } else {
+        println!(
+            "dnd {mode}: {} -> {} (k1 = {}, k2 = {}), {} rows -> {}",
+            a.src.display(),
+            a.tgt.display(),
+            res.info.k1,
+            res.info.k2,
+            res.map.points.len(),
+            a.output.display()
+        );
+        if let Some(s) = &res.info.projection {
+            println!(
+                "  projection: {:.3}% of faces examined per query, {:.2} s",
+                100.0 * s.fraction_faces_examined,
+                res.info.time_projection_s
+            );
+        }
+        println!(
+            "  total {:.2} s (bases {t_basis:.2} s)",
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Recovery methods of `noniso convert`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Nearest vertex of (Ψ1)_i C12 among the rows of Ψ2 (eq. 2.4 restricted to vertices).
+    Nn,
+    /// The original recovery of Ovsjanikov et al. 2012 (eq. 2.6, orthonormal-basis form).
+    Obcs12,
+    /// Precise map by projection onto the embedded target (DND deblurring, eq. 2.8).
+    Precise,
+}
+
+/// Arguments of `noniso convert`.
+#[derive(Debug, clap::Args)]
+pub struct ConvertArgs {
+    /// Source mesh M1.
+    pub src: PathBuf,
+    /// Target mesh M2.
+    pub tgt: PathBuf,
+    /// Functional map C12 (.npy, k1 × k2).
+    #[arg(long)]
+    pub fmap: PathBuf,
+    /// Recovery method.
+    #[arg(long, value_enum, default_value_t = Method::Precise)]
+    pub method: Method,
+    /// Precomputed source basis (.npz).
+    #[arg(long)]
+    pub basis_src: Option<PathBuf>,
+    /// Precomputed target basis (.npz).
+    #[arg(long)]
+    pub basis_tgt: Option<PathBuf>,
+    /// Output map: vertex map for nn/obcs12, precise map for precise (`.mtx` = Matrix Market).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Print a JSON report.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub mesh_flags: MeshFlags,
+}
+
+pub fn run_convert(a: ConvertArgs) -> Result<ExitCode, CliError> {
+    let t0 = Instant::now();
+    let src = load_mesh(&a.src, &a.mesh_flags)?;
+    let tgt = load_mesh(&a.tgt, &a.mesh_flags)?;
+    let c = read_fmap(&a.fmap)?;
+    let (k1, k2) = (c.nrows(), c.ncols());
+    let (b1, t1) = basis_for(&src, k1, a.basis_src.as_ref())?;
+    let (b2, t2) = basis_for(&tgt, k2, a.basis_tgt.as_ref())?;
+    let t = Instant::now();
+    let (map, vertex, extra) = match a.method {
+        Method::Nn => (
+            vertex_map_adjoint(&c, &b1, &b2, &tgt)?.to_precise(&tgt),
+            true,
+            json!(null),
+        ),
+        Method::Obcs12 => {
+            if k1 != k2 {
+                eprintln!("noniso: note: OBCS12 recovery with k1 = {k1} != k2 = {k2}");
+            }
+            (
+                vertex_map_obcs12(&c, &b1, &b2, &tgt)?.to_precise(&tgt),
+                true,
+                json!(null),
+            )
+        }
+        Method::Precise => {
+            let r = deblur(&c, &b1, &b2, &tgt, &DndOptions::default())?;
+            let x = report(&r, 0.0, 0.0, 0.0)["projection"].clone();
+            (r.map, false, x)
+        }
+    };
+    let t_conv = t.elapsed().as_secs_f64();
+    write_map(&a.output, &map, &tgt, vertex)?;
+    let out = json!({
+        "method": format!("{:?}", a.method).to_lowercase(),
+        "k1": k1,
+        "k2": k2,
+        "output": a.output.display().to_string(),
+        "projection": extra,
+        "timings": {"basis_s": t1 + t2, "convert_s": t_conv, "total_s": t0.elapsed().as_secs_f64()},
+    });
+    if a.json {
+        print_json(&out);
+    } else {
+        println!(
+            "convert ({:?}): {}×{} functional map -> {} ({t_conv:.2} s, total {:.2} s)",
+            a.method,
+            k1,
+            k2,
+            a.output.display(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
