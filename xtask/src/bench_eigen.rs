@@ -12,7 +12,8 @@ use noniso_spectral::{EigenOptions, generalized_eigen};
 
 use crate::pyenv::{median, run_script, workspace_root};
 
-const USAGE: &str = "usage: cargo xtask bench eigen [--k 50,100,200] [--runs N] [--mesh PATH]... [--no-peer]";
+const USAGE: &str =
+    "usage: cargo xtask bench eigen [--k 50,100,200] [--runs N] [--mesh PATH]... [--no-peer]";
 
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut ks = vec![50usize, 100, 200];
@@ -51,7 +52,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for path in &meshes {
-        let name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let mesh = match read_mesh(path) {
             Ok(m) => m,
             Err(e) => {
@@ -117,8 +121,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
                     ev.push(r.evecs[(i, j)]);
                 }
             }
-            npy::write_npz(&ours_path, &[("evals", &[k], &r.evals), ("evecs", &[n, k], &ev)])
-                .map_err(|e| e.to_string())?;
+            npy::write_npz(
+                &ours_path,
+                &[("evals", &[k], &r.evals), ("evecs", &[n, k], &ev)],
+            )
+            .map_err(|e| e.to_string())?;
             drop(ev);
             let out = run_script(
                 "bench_eigen.py",

@@ -1,5 +1,6 @@
 //! `cargo xtask`: data checks, the integration suite, benchmarks and reproductions.
 
+mod bench_dnd;
 mod bench_mesh;
 mod data;
 mod pyenv;
@@ -14,6 +15,7 @@ commands:
   fixtures           regenerate fixtures/ from the generators in noniso-mesh
   data check         load and validate every mesh under the data directory, print a table
   suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
+  bench dnd          DND deblurring vs pyFM's precise conversion on a tosca_noniso pair
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
 
 data directory: $NONISO_DATA, default ../shared/data (relative to the workspace root)";
@@ -30,6 +32,7 @@ fn main() -> ExitCode {
         ["fixtures"] => write_fixtures(),
         ["ci"] => ci(),
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
+        ["bench", "dnd", rest @ ..] => bench_dnd::run(rest),
         ["suite", rest @ ..] => suite::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {
             println!("{USAGE}");

@@ -176,8 +176,9 @@ fn point_distance(target: &TriMesh, dist: &[f64], t: u32, p: &SurfacePoint) -> f
 }
 
 /// Geodesic distances on `target` between `queries[i].0` (a vertex) and `queries[i].1` (a
-/// surface point; `None` gives +inf). One fast march per distinct vertex, in parallel; the
-/// result does not depend on the number of threads.
+/// surface point; `None` gives +inf), and the number of fast marches run: one per distinct
+/// vertex with a matched query, in parallel; the result does not depend on the number of
+/// threads.
 pub fn vertex_to_point_distances(
     target: &TriMesh,
     queries: &[(u32, Option<SurfacePoint>)],

@@ -222,6 +222,16 @@ fn pair_loader_and_dataset_check() {
     assert!((r.conformal_distortion.mean - 0.5).abs() < 1e-12);
     assert_eq!(r.segmentation_compatibility, Some(1.0));
 
+    // The published-map benchmark over the (single) test pair.
+    let sums = benchmark_published_maps(&dir.0, Dataset::ToscaNoniso5k, None, &EvalOptions::default()).unwrap();
+    assert_eq!(sums.len(), 2);
+    assert_eq!((sums[0].method.as_str(), sums[0].pairs), ("BIM", 1));
+    assert_eq!(sums[0].geodesic_error.mean, 0.0);
+    assert_eq!(sums[1].unmatched, 1);
+    assert!((sums[1].conformal_distortion_median - 0.5).abs() < 1e-12);
+    assert_eq!(methods_table(&sums).rows.len(), 2);
+    assert_eq!(summary_series(&sums, true).len(), 2);
+
     let checks = check_dataset(&dir.0).unwrap();
     assert_eq!(checks.len(), 1);
     let c = &checks[0];

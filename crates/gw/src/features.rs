@@ -103,10 +103,12 @@ pub fn vertex_conformal_factor(mesh: &TriMesh) -> Result<Vec<f64>> {
             }
         }
         let wm = sparse_from_triplets(m, m, &trip);
-        let llt = wm.sp_cholesky(Side::Lower).map_err(|e| GwError::Factorization {
-            what: "conformal factor Poisson system (pinned cotan Laplacian)",
-            reason: format!("{e:?}"),
-        })?;
+        let llt = wm
+            .sp_cholesky(Side::Lower)
+            .map_err(|e| GwError::Factorization {
+                what: "conformal factor Poisson system (pinned cotan Laplacian)",
+                reason: format!("{e:?}"),
+            })?;
         let mut b = Mat::<f64>::zeros(m, 1);
         for v in 0..n {
             if !pinned[v] {

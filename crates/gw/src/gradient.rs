@@ -93,8 +93,12 @@ impl GwTape {
         for it in (1..=self.iterations()).rev() {
             let gamma_prev = exp_of(&self.log_gammas[it - 1]);
             // Sinkhorn adjoint: w = ∇_Γ L − p μᵀ − μ0 qᵀ, ∇_Z L = Γ ⊙ w.
-            let (pv, qv, res) = sinkhorn_adjoint(&gamma, &grad, mu0, mu)
-                .map_err(|reason| GwError::SingularSystem { iteration: it, reason })?;
+            let (pv, qv, res) = sinkhorn_adjoint(&gamma, &grad, mu0, mu).map_err(|reason| {
+                GwError::SingularSystem {
+                    iteration: it,
+                    reason,
+                }
+            })?;
             info.max_residual = info.max_residual.max(res);
             let mut gz = grad.clone();
             gz.par_cols_mut().enumerate().for_each(|(k, col)| {
@@ -253,11 +257,7 @@ pub(crate) fn sinkhorn_adjoint(
 }
 
 /// Given a = −HᵀH (or −HHᵀ) and the null vector s of I + a, solves (I + a + ŝŝᵀ) y = b.
-fn solve_shifted(
-    a: &mut ColMat,
-    s: &[f64],
-    b: &[f64],
-) -> std::result::Result<Vec<f64>, String> {
+fn solve_shifted(a: &mut ColMat, s: &[f64], b: &[f64]) -> std::result::Result<Vec<f64>, String> {
     let m = s.len();
     let ss: f64 = s.iter().map(|x| x * x).sum();
     {
@@ -280,7 +280,9 @@ fn solve_shifted(
     };
     let y: Vec<f64> = (0..m).map(|i| x[(i, 0)]).collect();
     if y.iter().any(|v| !v.is_finite()) {
-        return Err(format!("the {m} x {m} Schur complement gave a non-finite solution"));
+        return Err(format!(
+            "the {m} x {m} Schur complement gave a non-finite solution"
+        ));
     }
     Ok(y)
 }

@@ -35,7 +35,10 @@ pub fn distorted_grid_points(o: &GridOptions) -> Vec<[f64; 2]> {
     for row in 0..s {
         for col in 0..s {
             let (x, y) = (col as f64 * h, row as f64 * h);
-            p.push([x * (1.0 + (o.alpha_x - 1.0) * y), y * (1.0 + (o.alpha_y - 1.0) * x)]);
+            p.push([
+                x * (1.0 + (o.alpha_x - 1.0) * y),
+                y * (1.0 + (o.alpha_y - 1.0) * x),
+            ]);
         }
     }
     p

@@ -225,7 +225,7 @@ fn check_gw_opts(o: &GwOptions) -> Result<()> {
             reason: "must be in (0, 1]",
         });
     }
-    if !(o.tol >= 0.0) {
+    if o.tol.is_nan() || o.tol < 0.0 {
         return Err(GwError::Parameter {
             name: "tol",
             value: o.tol,
@@ -245,7 +245,11 @@ fn check_gw_opts(o: &GwOptions) -> Result<()> {
 ///
 /// # Errors
 /// Invalid options or a start of the wrong shape / with non-positive entries.
-pub fn entropic_gw(p: &GwProblem<'_>, start: Option<&GwStart<'_>>, o: &GwOptions) -> Result<GwResult> {
+pub fn entropic_gw(
+    p: &GwProblem<'_>,
+    start: Option<&GwStart<'_>>,
+    o: &GwOptions,
+) -> Result<GwResult> {
     run(p, start, o, false).map(|(r, _)| r)
 }
 
@@ -461,12 +465,25 @@ fn weighted_l1_diff(a: &ColMat, b: &ColMat, mu0: &[f64], mu: &[f64]) -> f64 {
 }
 
 /// GW loss Σ (D0_ij − D_kl)² π_ik π_jl from X = D0 π Dᵀ, and the entropy H(Γ).
-fn loss_and_entropy(p: &GwProblem<'_>, gamma: &ColMat, x: &ColMat, log_gamma: &ColMat) -> (f64, f64) {
+fn loss_and_entropy(
+    p: &GwProblem<'_>,
+    gamma: &ColMat,
+    x: &ColMat,
+    log_gamma: &ColMat,
+) -> (f64, f64) {
     let (n0, n) = (p.n0(), p.n());
     let (mu0, mu) = (p.mu0, p.mu);
     // Marginals of π.
     let b: Vec<f64> = (0..n)
-        .map(|k| mu[k] * gamma.col(k).iter().zip(mu0).map(|(g, m)| g * m).sum::<f64>())
+        .map(|k| {
+            mu[k]
+                * gamma
+                    .col(k)
+                    .iter()
+                    .zip(mu0)
+                    .map(|(g, m)| g * m)
+                    .sum::<f64>()
+        })
         .collect();
     let mut a = vec![0.0; n0];
     for k in 0..n {

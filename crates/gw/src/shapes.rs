@@ -72,7 +72,11 @@ pub struct SampledShape {
 
 /// `m` random surface points, each face chosen with probability proportional to its area and
 /// uniform barycentric coordinates inside it (§5.2.2).
-pub fn random_points_area_weighted(mesh: &TriMesh, m: usize, rng: &mut SmallRng) -> Vec<SurfacePoint> {
+pub fn random_points_area_weighted(
+    mesh: &TriMesh,
+    m: usize,
+    rng: &mut SmallRng,
+) -> Vec<SurfacePoint> {
     let areas = mesh.face_areas();
     let mut cdf = Vec::with_capacity(areas.len());
     let mut acc = 0.0;
@@ -99,7 +103,12 @@ fn d2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 }
 
 /// k-means (k-means++ seeding, then Lloyd) of `pts`; returns (assignment, centroids).
-pub fn kmeans(pts: &[[f64; 3]], k: usize, iterations: usize, rng: &mut SmallRng) -> (Vec<usize>, Vec<[f64; 3]>) {
+pub fn kmeans(
+    pts: &[[f64; 3]],
+    k: usize,
+    iterations: usize,
+    rng: &mut SmallRng,
+) -> (Vec<usize>, Vec<[f64; 3]>) {
     let m = pts.len();
     let k = k.min(m).max(1);
     let mut cent: Vec<[f64; 3]> = Vec::with_capacity(k);
@@ -130,18 +139,21 @@ pub fn kmeans(pts: &[[f64; 3]], k: usize, iterations: usize, rng: &mut SmallRng)
     }
     let mut assign = vec![0usize; m];
     for _ in 0..iterations.max(1) {
-        assign.par_iter_mut().zip(pts.par_iter()).for_each(|(a, p)| {
-            let mut bi = 0;
-            let mut bd = f64::INFINITY;
-            for (j, c) in cent.iter().enumerate() {
-                let d = d2(p, c);
-                if d < bd {
-                    bd = d;
-                    bi = j;
+        assign
+            .par_iter_mut()
+            .zip(pts.par_iter())
+            .for_each(|(a, p)| {
+                let mut bi = 0;
+                let mut bd = f64::INFINITY;
+                for (j, c) in cent.iter().enumerate() {
+                    let d = d2(p, c);
+                    if d < bd {
+                        bd = d;
+                        bi = j;
+                    }
                 }
-            }
-            *a = bi;
-        });
+                *a = bi;
+            });
         let mut sum = vec![[0.0f64; 3]; k];
         let mut cnt = vec![0usize; k];
         for (p, &a) in pts.iter().zip(&assign) {
@@ -181,7 +193,7 @@ pub fn sample_shape(mesh: &TriMesh, o: &SamplingOptions) -> Result<SampledShape>
         });
     }
     let area = mesh.total_area();
-    if !(area > 0.0) {
+    if area.is_nan() || area <= 0.0 {
         return Err(GwError::TooFew {
             what: "sample_shape",
             reason: "the mesh has zero area".into(),
@@ -281,7 +293,10 @@ pub fn knn_graph(p: &[[f64; 3]], k: usize) -> Vec<Vec<(usize, f64)>> {
     let nn: Vec<Vec<usize>> = (0..n)
         .into_par_iter()
         .map(|i| {
-            let mut c: Vec<(f64, usize)> = (0..n).filter(|&j| j != i).map(|j| (d2(&p[i], &p[j]), j)).collect();
+            let mut c: Vec<(f64, usize)> = (0..n)
+                .filter(|&j| j != i)
+                .map(|j| (d2(&p[i], &p[j]), j))
+                .collect();
             let kk = k.min(c.len());
             if kk < c.len() {
                 c.select_nth_unstable_by(kk, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));

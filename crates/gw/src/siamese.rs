@@ -12,7 +12,12 @@ use crate::layer::{LayerInput, MetricAlignmentLayer, WarmState};
 
 /// Hinge loss (5.3): ‖f0 − g0‖₂ for shapes of the same class, max(0, m − ‖f0 − g0‖₂)
 /// otherwise. Returns (L, dL/df0, dL/dg0) (a zero subgradient where the norm vanishes).
-pub fn hinge_loss(f0: MatRef<'_, f64>, g0: MatRef<'_, f64>, same: bool, margin: f64) -> (f64, Mat<f64>, Mat<f64>) {
+pub fn hinge_loss(
+    f0: MatRef<'_, f64>,
+    g0: MatRef<'_, f64>,
+    same: bool,
+    margin: f64,
+) -> (f64, Mat<f64>, Mat<f64>) {
     let (r, c) = (f0.nrows(), f0.ncols());
     let diff = Mat::from_fn(r, c, |i, j| f0[(i, j)] - g0[(i, j)]);
     let mut nrm = 0.0;
@@ -93,7 +98,11 @@ fn step(layer: &mut MetricAlignmentLayer, g: &Mat<f64>, o: &SiameseOptions) -> R
     if m == 0.0 {
         return Ok(());
     }
-    let s = if o.normalize_step { o.learning_rate / m } else { o.learning_rate };
+    let s = if o.normalize_step {
+        o.learning_rate / m
+    } else {
+        o.learning_rate
+    };
     let d0 = layer.d0();
     let new = Mat::from_fn(n0, n0, |i, j| {
         if i == j {
@@ -120,7 +129,11 @@ pub fn train_siamese(
     if shapes.len() < 2 || labels.len() != shapes.len() {
         return Err(GwError::TooFew {
             what: "train_siamese",
-            reason: format!("need >= 2 shapes with one label each, got {} shapes and {} labels", shapes.len(), labels.len()),
+            reason: format!(
+                "need >= 2 shapes with one label each, got {} shapes and {} labels",
+                shapes.len(),
+                labels.len()
+            ),
         });
     }
     let mut states: Vec<WarmState> = shapes
@@ -143,7 +156,12 @@ pub fn train_siamese(
             let mut total = 0.0;
             for a in 0..shapes.len() {
                 for b in a + 1..shapes.len() {
-                    let (l, df, dg) = hinge_loss(outs[a].images.as_ref(), outs[b].images.as_ref(), labels[a] == labels[b], o.margin);
+                    let (l, df, dg) = hinge_loss(
+                        outs[a].images.as_ref(),
+                        outs[b].images.as_ref(),
+                        labels[a] == labels[b],
+                        o.margin,
+                    );
                     total += l / npairs;
                     for j in 0..c {
                         for i in 0..r {
@@ -178,13 +196,20 @@ pub fn train_siamese(
             let (a, b) = (pair[0], pair[1]);
             let oa = layer.forward(&shapes[a], &states[a])?;
             let ob = layer.forward(&shapes[b], &states[b])?;
-            let (l, df, dg) = hinge_loss(oa.images.as_ref(), ob.images.as_ref(), labels[a] == labels[b], o.margin);
+            let (l, df, dg) = hinge_loss(
+                oa.images.as_ref(),
+                ob.images.as_ref(),
+                labels[a] == labels[b],
+                o.margin,
+            );
             total += l;
             count += 1;
             if l > 0.0 {
                 let ga = layer.backward(&oa, df.as_ref())?;
                 let gb = layer.backward(&ob, dg.as_ref())?;
-                let g = Mat::from_fn(ga.d_d0.nrows(), ga.d_d0.ncols(), |i, j| ga.d_d0[(i, j)] + gb.d_d0[(i, j)]);
+                let g = Mat::from_fn(ga.d_d0.nrows(), ga.d_d0.ncols(), |i, j| {
+                    ga.d_d0[(i, j)] + gb.d_d0[(i, j)]
+                });
                 step(layer, &g, o)?;
                 hist.steps += 1;
             }
@@ -216,7 +241,13 @@ pub fn siamese_loss(
     let mut cnt = 0;
     for i in 0..shapes.len() {
         for j in i + 1..shapes.len() {
-            total += hinge_loss(imgs[i].as_ref(), imgs[j].as_ref(), labels[i] == labels[j], margin).0;
+            total += hinge_loss(
+                imgs[i].as_ref(),
+                imgs[j].as_ref(),
+                labels[i] == labels[j],
+                margin,
+            )
+            .0;
             cnt += 1;
         }
     }

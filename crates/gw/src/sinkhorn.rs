@@ -249,7 +249,7 @@ pub fn sinkhorn_projection(
 }
 
 pub(crate) fn check_opts(opts: &SinkhornOptions) -> Result<()> {
-    if !(opts.tol >= 0.0) {
+    if opts.tol.is_nan() || opts.tol < 0.0 {
         return Err(GwError::Parameter {
             name: "sinkhorn.tol",
             value: opts.tol,
@@ -583,12 +583,16 @@ fn absorb(f: &mut [f64], g: &mut [f64], ws: &mut SinkhornWorkspace) {
     let n0 = ws.kt.nrows();
     let (u, zs) = (&ws.u, &ws.zs);
     let ml = min_len(n0 * zs.len(), zs.len());
-    ws.kt.par_cols_mut().with_min_len(ml).enumerate().for_each(|(k, col)| {
-        let zk = zs[k];
-        for i in 0..n0 {
-            col[i] *= u[i] * zk;
-        }
-    });
+    ws.kt
+        .par_cols_mut()
+        .with_min_len(ml)
+        .enumerate()
+        .for_each(|(k, col)| {
+            let zk = zs[k];
+            for i in 0..n0 {
+                col[i] *= u[i] * zk;
+            }
+        });
     for (fi, ui) in f.iter_mut().zip(ws.u.iter_mut()) {
         *fi += ui.ln();
         *ui = 1.0;

@@ -132,7 +132,13 @@ impl Fd {
 }
 
 /// Loss 1: ⟨W, Γ⟩ (W random). Loss 2: ½‖Γ[μ]f − t‖² (an image-matching loss as in §5.2.1).
-fn losses(g: &Mat<f64>, w: &Mat<f64>, mu: &[f64], f: &[f64], t: &[f64]) -> (f64, f64, Mat<f64>, Mat<f64>) {
+fn losses(
+    g: &Mat<f64>,
+    w: &Mat<f64>,
+    mu: &[f64],
+    f: &[f64],
+    t: &[f64],
+) -> (f64, f64, Mat<f64>, Mat<f64>) {
     let (n0, n) = (g.nrows(), g.ncols());
     let mut l1 = 0.0;
     for k in 0..n {
@@ -153,8 +159,12 @@ fn fd_check(fd: &Fd, seed: u64) {
     let (n0, n) = (fd.d0.nrows(), fd.d.nrows());
     let mut r = rng(seed);
     let w = random_mat(&mut r, n0, n, -1.0, 1.0);
-    let f: Vec<f64> = (0..n).map(|_| rand::Rng::random::<f64>(&mut r) - 0.5).collect();
-    let t: Vec<f64> = (0..n0).map(|_| rand::Rng::random::<f64>(&mut r) - 0.5).collect();
+    let f: Vec<f64> = (0..n)
+        .map(|_| rand::Rng::random::<f64>(&mut r) - 0.5)
+        .collect();
+    let t: Vec<f64> = (0..n0)
+        .map(|_| rand::Rng::random::<f64>(&mut r) - 0.5)
+        .collect();
     let p = GwProblem::new(fd.d0.as_ref(), fd.d.as_ref(), &fd.mu0, &fd.mu).unwrap();
     let s = GwStart {
         gamma: fd.g0.as_ref(),
@@ -204,9 +214,25 @@ fn fd_check(fd: &Fd, seed: u64) {
             .map(|(a, b)| (a - b) * (a - b))
             .sum::<f64>()
             .sqrt();
-        let full: f64 = grad.d_d0.col_iter().flat_map(|c| c.iter().map(|x| x * x).collect::<Vec<_>>()).sum::<f64>().sqrt();
-        assert!(full > 1e-3, "loss {loss_idx}: gradient is (near) zero: {full}");
-        assert!(nrm > 1e-6 * full, "loss {loss_idx}: sampled entries are zero");
+        let full: f64 = grad
+            .d_d0
+            .col_iter()
+            .flat_map(|c| c.iter().map(|x| x * x).collect::<Vec<_>>())
+            .sum::<f64>()
+            .sqrt();
+        eprintln!(
+            "FD check loss {loss_idx}: relative error {:.2e} over {} entries",
+            err / nrm,
+            an.len()
+        );
+        assert!(
+            full > 1e-3,
+            "loss {loss_idx}: gradient is (near) zero: {full}"
+        );
+        assert!(
+            nrm > 1e-6 * full,
+            "loss {loss_idx}: sampled entries are zero"
+        );
         assert!(
             err <= 1e-6 * nrm,
             "loss {loss_idx}: relative FD error {} (analytic {an:?}, fd {num:?})",
@@ -223,4 +249,23 @@ fn gradient_matches_finite_differences_eta_one() {
 #[test]
 fn gradient_matches_finite_differences_eta_below_one() {
     fd_check(&Fd::new(22, 24, 18, 0.04, 0.6, 4), 6);
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let mut r = rng(13);
+    let (n0, n) = (150, 140); // above the parallel threshold of the Sinkhorn sweeps
+    let d0 = dist(&points(&mut r, n0, 2));
+    let d = dist(&points(&mut r, n, 3));
+    let (mu0, mu) = (uniform(n0), random_measure(&mut r, n));
+    let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
+    let o = GwOptions::with(0.01, 4);
+    let many = entropic_gw(&p, None, &o).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let one = pool.install(|| entropic_gw(&p, None, &o).unwrap());
+    assert_eq!(many.gw_loss.to_bits(), one.gw_loss.to_bits());
+    assert!(many.gamma == one.gamma);
 }

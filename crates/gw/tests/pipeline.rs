@@ -14,7 +14,11 @@ fn ellipsoid(a: f64, b: f64, c: f64, rings: usize, seg: usize) -> TriMesh {
         let th = std::f64::consts::PI * r as f64 / (rings + 1) as f64;
         for s in 0..seg {
             let ph = 2.0 * std::f64::consts::PI * s as f64 / seg as f64;
-            v.push([a * th.sin() * ph.cos(), b * th.sin() * ph.sin(), c * th.cos()]);
+            v.push([
+                a * th.sin() * ph.cos(),
+                b * th.sin() * ph.sin(),
+                c * th.cos(),
+            ]);
         }
     }
     v.push([0.0, 0.0, -c]);
@@ -57,7 +61,8 @@ fn conformal_factor_solves_the_poisson_problem_and_has_the_right_sign() {
     // On a sphere the curvature is already uniform: φ is nearly constant.
     let s = ellipsoid(1.0, 1.0, 1.0, 24, 32);
     let ps = vertex_conformal_factor(&s).unwrap();
-    let spread = ps.iter().cloned().fold(f64::MIN, f64::max) - ps.iter().cloned().fold(f64::MAX, f64::min);
+    let spread =
+        ps.iter().cloned().fold(f64::MIN, f64::max) - ps.iter().cloned().fold(f64::MAX, f64::min);
     assert!(spread < 0.1 * (eq - pole), "sphere spread {spread}");
 }
 
@@ -94,11 +99,15 @@ fn even_sampling_and_features() {
     o.seed = 3;
     let s = sample_shape(&m, &o).unwrap();
     let n = s.points.len();
-    assert!(n >= 115 && n <= 120, "{n}");
+    assert!((115..=120).contains(&n), "{n}");
     assert!((s.mu.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     // Cluster areas near the average (each cluster holds ~10 random samples).
     let avg = 1.0 / n as f64;
-    assert!(s.mu.iter().all(|&x| x < 3.0 * avg && x > 0.1 * avg), "{:?}", s.mu);
+    assert!(
+        s.mu.iter().all(|&x| x < 3.0 * avg && x > 0.1 * avg),
+        "{:?}",
+        s.mu
+    );
     // Much more even than the raw random samples: nearest-neighbour distances vary little.
     let nnd: Vec<f64> = (0..n)
         .map(|i| {
@@ -144,7 +153,11 @@ fn layer_images_and_gradient() {
     // f = [1, x]: channel 0 must map to the constant image 1 (Γμ = 1).
     let fx: Vec<f64> = (0..n).map(|_| rand::Rng::random::<f64>(&mut r)).collect();
     let f = Mat::from_fn(n, 2, |i, c| if c == 0 { 1.0 } else { fx[i] });
-    let x = LayerInput { d: d.as_ref(), mu: &mu, features: f.as_ref() };
+    let x = LayerInput {
+        d: d.as_ref(),
+        mu: &mu,
+        features: f.as_ref(),
+    };
     let st = layer.initial_state(&x).unwrap();
     let out = layer.forward(&x, &st).unwrap();
     for i in 0..16 {
@@ -174,7 +187,10 @@ fn layer_images_and_gradient() {
         let fd = (eval(i, j, h) - eval(i, j, -h)) / (2.0 * h);
         let an = g.d_d0_sym[(i, j)];
         assert!(an.abs() > 1e-6, "zero gradient at ({i}, {j})");
-        assert!((fd - an).abs() < 1e-5 * an.abs() + 1e-10, "({i},{j}): fd {fd} analytic {an}");
+        assert!(
+            (fd - an).abs() < 1e-5 * an.abs() + 1e-10,
+            "({i},{j}): fd {fd} analytic {an}"
+        );
     }
 }
 
@@ -182,24 +198,36 @@ fn layer_images_and_gradient() {
 fn siamese_training_decreases_the_hinge_loss() {
     let mut r = rng(41);
     let n = 18;
-    // Class 0: two different random planar clouds with feature f = x (their images differ);
+    // Class 0: two different random planar clouds with feature f = x − mean (images differ);
     // class 1: a cloud whose features are offset by 5, so it is beyond the margin from class 0.
     let mut ds = Vec::new();
     let mut fs = Vec::new();
     let labels = vec![0, 0, 1];
     for s in 0..3 {
         let pts: Vec<Vec<f64>> = (0..n)
-            .map(|_| vec![rand::Rng::random::<f64>(&mut r), rand::Rng::random::<f64>(&mut r), 0.0])
+            .map(|_| {
+                vec![
+                    rand::Rng::random::<f64>(&mut r),
+                    rand::Rng::random::<f64>(&mut r),
+                    0.0,
+                ]
+            })
             .collect();
+        // Zero-mean features: the image mean Σ μ0 f0 = Σ μ f cannot be changed by D0.
         let off = if s == 2 { 5.0 } else { 0.0 };
-        fs.push(Mat::from_fn(n, 1, |i, _| pts[i][0] + off));
+        let mx = pts.iter().map(|p| p[0]).sum::<f64>() / n as f64;
+        fs.push(Mat::from_fn(n, 1, |i, _| pts[i][0] - mx + off));
         ds.push(dist(&pts));
     }
     let mu = uniform(n);
     let inputs: Vec<LayerInput<'_>> = (0..3)
-        .map(|s| LayerInput { d: ds[s].as_ref(), mu: &mu, features: fs[s].as_ref() })
+        .map(|s| LayerInput {
+            d: ds[s].as_ref(),
+            mu: &mu,
+            features: fs[s].as_ref(),
+        })
         .collect();
-    let mut layer = small_layer(4, 0.03);
+    let mut layer = small_layer(4, 0.005);
     layer.options.warm.sinkhorn = SinkhornOptions::with_tol(1e-10);
     let margin = 1.0;
     let before = siamese_loss(&layer, &inputs, &labels, margin).unwrap();
@@ -212,7 +240,16 @@ fn siamese_training_decreases_the_hinge_loss() {
     let hist = train_siamese(&mut layer, &inputs, &labels, &o).unwrap();
     let after = siamese_loss(&layer, &inputs, &labels, margin).unwrap();
     assert_eq!(hist.steps, 20);
-    assert!(after < 0.8 * before, "loss before {before}, after {after}, history {:?}", hist.epoch_losses);
+    // The first epoch evaluates the initial D0 exactly like `siamese_loss`.
+    assert!((hist.epoch_losses[0] - before).abs() < 1e-9 * before);
+    let last = *hist.epoch_losses.last().unwrap();
+    assert!(
+        last < 0.6 * before,
+        "training loss {before} -> {last}: {:?}",
+        hist.epoch_losses
+    );
+    // Re-mapping from scratch with the learned D0 (other local GW optima) is better too.
+    assert!(after < 0.95 * before, "loss before {before}, after {after}");
     // D0 stays a symmetric, non-negative matrix with zero diagonal.
     let d0 = layer.d0();
     for i in 0..16 {
@@ -223,7 +260,7 @@ fn siamese_training_decreases_the_hinge_loss() {
         }
     }
     // The random-pair schedule of §5.3 runs too.
-    let mut l2 = small_layer(4, 0.03);
+    let mut l2 = small_layer(4, 0.005);
     let mut o2 = o.clone();
     o2.all_pairs = false;
     o2.epochs = 3;

@@ -5,8 +5,8 @@ mod common;
 use common::*;
 use faer::Mat;
 use noniso_gw::{
-    SinkhornOptions, entropic_gw, sinkhorn_projection, sinkhorn_projection_plain, GwOptions,
-    GwProblem,
+    GwOptions, GwProblem, SinkhornOptions, entropic_gw, sinkhorn_projection,
+    sinkhorn_projection_plain,
 };
 
 fn marginals(g: &Mat<f64>, mu0: &[f64], mu: &[f64]) -> (f64, f64) {
@@ -106,11 +106,18 @@ fn small_entropy_does_not_overflow() {
         .flat_map(|i| (0..n).map(move |k| (i, k)))
         .map(|(i, k)| x[(i, k)])
         .fold(0.0, f64::max);
-    assert!(zmax > 300.0, "test needs a dynamic range beyond 1e130, got {zmax}");
+    assert!(
+        zmax > 300.0,
+        "test needs a dynamic range beyond 1e130, got {zmax}"
+    );
     let opts = SinkhornOptions::with_tol(1e-10);
     let res = sinkhorn_projection(x.as_ref(), &mu0, &mu, None, &opts).unwrap();
     assert!(res.info.converged, "{:?}", res.info);
-    assert!(res.gamma.col_iter().all(|c| c.iter().all(|v| v.is_finite())));
+    assert!(
+        res.gamma
+            .col_iter()
+            .all(|c| c.iter().all(|v| v.is_finite()))
+    );
     let (er, ec) = marginals(&res.gamma, &mu0, &mu);
     assert!(er < 1e-8 && ec < 1e-8);
     // At alpha = 4e-4 the kernel itself overflows (exponents > 709): the plain iteration of
@@ -132,7 +139,11 @@ fn small_entropy_does_not_overflow() {
     o.sinkhorn = opts;
     let res = entropic_gw(&p, None, &o).unwrap();
     assert!(res.gw_loss.is_finite() && res.entropy.is_finite());
-    assert!(res.gamma.col_iter().all(|c| c.iter().all(|v| v.is_finite() && *v >= 0.0)));
+    assert!(
+        res.gamma
+            .col_iter()
+            .all(|c| c.iter().all(|v| v.is_finite() && *v >= 0.0))
+    );
     let (er, ec) = marginals(&res.gamma, &mu0, &mu);
     assert!(er < 1e-7 && ec < 1e-7, "{er} {ec}");
 }

@@ -160,6 +160,7 @@ fn recover(
     proj: &Projector<'_>,
     q: &[f64],
     recovery: Recovery,
+    target: &TriMesh,
 ) -> Result<(PreciseMap, Vec<f64>, Option<ProjectionStats>)> {
     match recovery {
         Recovery::Precise => {
@@ -167,9 +168,9 @@ fn recover(
             Ok((PreciseMap { points: r.points }, r.sq_dist, Some(r.stats)))
         }
         Recovery::VertexToVertex => {
-            let nv = proj.nearest_vertices_with_stats(q)?;
-            let points = proj.project_to_vertices(q)?;
-            Ok((PreciseMap { points }, nv.sq_dist, None))
+            let (v, sq) = proj.nearest_vertices(q)?;
+            let map = noniso_mesh::VertexMap { targets: v }.to_precise(target);
+            Ok((map, sq, None))
         }
     }
 }
@@ -237,7 +238,7 @@ pub fn deblur_icp(
             }
         }
         let t = Instant::now();
-        let (map, sq, stats) = recover(&proj, &queries(basis1, &c), opts.recovery)?;
+        let (map, sq, stats) = recover(&proj, &queries(basis1, &c), opts.recovery, target)?;
         t_proj += t.elapsed().as_secs_f64();
         history.push(RefineStep {
             energy: energy(&basis1.mass, &sq),
@@ -326,7 +327,7 @@ pub fn zoomout(
         let proj = Projector::new(&emb.emb, &opts.project);
         t_setup += emb.build_s + t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let (map, sq, stats) = recover(&proj, &queries(basis1, &c), opts.recovery)?;
+        let (map, sq, stats) = recover(&proj, &queries(basis1, &c), opts.recovery, target)?;
         t_proj += t.elapsed().as_secs_f64();
         history.push(RefineStep {
             energy: energy(&basis1.mass, &sq),
@@ -448,7 +449,7 @@ fn consistent_one(
     let proj = Projector::new(&emb, &opts.project);
     let setup = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let (map, sq, stats) = recover(&proj, &q, opts.recovery)?;
+    let (map, sq, stats) = recover(&proj, &q, opts.recovery, target)?;
     let tp = t.elapsed().as_secs_f64();
     Ok(DndResult {
         map,

@@ -12,7 +12,11 @@ mod pyenv {
             let mut v = xs.to_vec();
             v.sort_by(f64::total_cmp);
             let n = v.len();
-            if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+            if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            }
         }
         pub fn run_script(script: &str, args: &[String]) -> Result<String, String> {
             let root = super::workspace_root();

@@ -29,5 +29,9 @@ fn main() {
         info.refinements
     );
     println!("{:?}", info.timings);
-    println!("evals[..5] = {:?}, last = {}", &b.evals[..5], b.evals[k - 1]);
+    println!(
+        "evals[..5] = {:?}, last = {}",
+        &b.evals[..5],
+        b.evals[k - 1]
+    );
 }

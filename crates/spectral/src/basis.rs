@@ -145,7 +145,10 @@ impl LaplaceBasis {
             message,
         };
         if evals.shape.len() != 1 {
-            return Err(bad(format!("'evals' must be 1-D, has shape {:?}", evals.shape)));
+            return Err(bad(format!(
+                "'evals' must be 1-D, has shape {:?}",
+                evals.shape
+            )));
         }
         let k = evals.shape[0];
         let (n, kk) = match evecs.shape.as_slice() {
@@ -153,7 +156,9 @@ impl LaplaceBasis {
             s => return Err(bad(format!("'evecs' must be 2-D, has shape {s:?}"))),
         };
         if kk != k {
-            return Err(bad(format!("'evecs' has {kk} columns but 'evals' has {k} entries")));
+            return Err(bad(format!(
+                "'evecs' has {kk} columns but 'evals' has {k} entries"
+            )));
         }
         if mass.shape != [n] {
             return Err(bad(format!(

@@ -45,7 +45,13 @@ pub fn matmul_tn(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 }
 
 /// `dst (+)= alpha · a b` (a: n × p, b: p × q, dst: n × q), rows in parallel chunks.
-pub fn matmul_nn(dst: MatMut<'_, f64>, accum: Accum, a: MatRef<'_, f64>, b: MatRef<'_, f64>, alpha: f64) {
+pub fn matmul_nn(
+    dst: MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+) {
     let n = a.nrows();
     assert_eq!(dst.nrows(), n, "matmul_nn: row mismatch");
     let mut chunks = Vec::new();

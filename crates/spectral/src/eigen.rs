@@ -201,7 +201,10 @@ fn validate(w: &SparseMat, mass: &[f64], k: usize) -> Result<f64> {
         }
     }
     if k == 0 || k > n {
-        return Err(SpectralError::TooManyEigenpairs { requested: k, dim: n });
+        return Err(SpectralError::TooManyEigenpairs {
+            requested: k,
+            dim: n,
+        });
     }
     Ok(mass.iter().sum())
 }
@@ -224,12 +227,7 @@ fn accept(tol: f64, norm_s: f64, lam: f64) -> f64 {
 }
 
 /// Relative residuals ρ_i of the pairs (λ̂_i, Φ_i) for (W, Â): ‖WΦ_i − λ̂_i ÂΦ_i‖_{Â⁻¹}/(|λ̂_i|+1).
-fn relative_residuals(
-    w: &SparseMat,
-    mass: &[f64],
-    lam: &[f64],
-    phi: MatRef<'_, f64>,
-) -> Vec<f64> {
+fn relative_residuals(w: &SparseMat, mass: &[f64], lam: &[f64], phi: MatRef<'_, f64>) -> Vec<f64> {
     let wphi = sparse_times_dense(w, phi);
     residuals_from(wphi.as_ref(), phi, mass, lam)
 }
@@ -256,7 +254,10 @@ pub fn generalized_eigen(
     let extra = opts.extra.unwrap_or((k / 2).max(20));
     let b = opts.block_size.max(1);
     let p = (k + extra).min(n);
-    let m = opts.basis_size.unwrap_or((2 * p).max(p + 8 * b)).max(p + 2 * b);
+    let m = opts
+        .basis_size
+        .unwrap_or((2 * p).max(p + 8 * b))
+        .max(p + 2 * b);
     let mut out = if n <= opts.dense_threshold || m + b > n {
         dense_eigen(w, &mhat, k, opts)?
     } else {
@@ -275,7 +276,12 @@ pub fn generalized_eigen(
     Ok(out)
 }
 
-fn dense_eigen(w: &SparseMat, mhat: &[f64], k: usize, opts: &EigenOptions) -> Result<GeneralizedEigen> {
+fn dense_eigen(
+    w: &SparseMat,
+    mhat: &[f64],
+    k: usize,
+    opts: &EigenOptions,
+) -> Result<GeneralizedEigen> {
     let n = w.nrows();
     let d: Vec<f64> = mhat.iter().map(|m| 1.0 / m.sqrt()).collect();
     let mut s = Mat::<f64>::zeros(n, n);
@@ -359,7 +365,12 @@ fn refine(
 }
 
 /// Residuals ρ_j from precomputed WΦ (columns in parallel).
-fn residuals_from(wphi: MatRef<'_, f64>, phi: MatRef<'_, f64>, mass: &[f64], lam: &[f64]) -> Vec<f64> {
+fn residuals_from(
+    wphi: MatRef<'_, f64>,
+    phi: MatRef<'_, f64>,
+    mass: &[f64],
+    lam: &[f64],
+) -> Vec<f64> {
     use rayon::prelude::*;
     (0..phi.ncols())
         .into_par_iter()
@@ -368,8 +379,16 @@ fn residuals_from(wphi: MatRef<'_, f64>, phi: MatRef<'_, f64>, mass: &[f64], lam
             if !l.is_finite() {
                 return f64::INFINITY;
             }
-            let wc = wphi.col(j).try_as_col_major().expect("contiguous").as_slice();
-            let pc = phi.col(j).try_as_col_major().expect("contiguous").as_slice();
+            let wc = wphi
+                .col(j)
+                .try_as_col_major()
+                .expect("contiguous")
+                .as_slice();
+            let pc = phi
+                .col(j)
+                .try_as_col_major()
+                .expect("contiguous")
+                .as_slice();
             let mut s = 0.0;
             for ((&a, &b), &m) in wc.iter().zip(pc).zip(mass) {
                 let r = a - l * m * b;
@@ -400,10 +419,17 @@ fn lanczos_eigen(
     let inv_sqrt: Vec<f64> = mhat.iter().map(|m| 1.0 / m.sqrt()).collect();
     let to_phi =
         |x: MatRef<'_, f64>| Mat::<f64>::from_fn(n, x.ncols(), |i, j| x[(i, j)] * inv_sqrt[i]);
-    let lam_of = |theta: f64| if theta > 0.0 { sigma + 1.0 / theta } else { f64::INFINITY };
+    let lam_of = |theta: f64| {
+        if theta > 0.0 {
+            sigma + 1.0 / theta
+        } else {
+            f64::INFINITY
+        }
+    };
     let norm_s = gershgorin(w, mhat);
     // Raw Ritz vectors are refined once their residual is within this of the rounding level.
-    let trigger = (1e4 * opts.tol).max(1e3 * f64::EPSILON * norm_s * (1.0f64).max(1.0 / sigma.abs()));
+    let trigger =
+        (1e4 * opts.tol).max(1e3 * f64::EPSILON * norm_s * (1.0f64).max(1.0 / sigma.abs()));
 
     let mut rescues = 0usize;
     let mut refinements = 0usize;

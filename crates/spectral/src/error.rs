@@ -16,7 +16,9 @@ pub enum SpectralError {
     },
     /// A mass-matrix entry is not strictly positive and finite (for example an unreferenced
     /// vertex, or a vertex whose incident faces all have zero area).
-    #[error("mass entry {index} is {value}; every lumped mass must be > 0 and finite (remove unreferenced or fully degenerate vertices)")]
+    #[error(
+        "mass entry {index} is {value}; every lumped mass must be > 0 and finite (remove unreferenced or fully degenerate vertices)"
+    )]
     BadMass {
         /// Vertex / row index.
         index: usize,

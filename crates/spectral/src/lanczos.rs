@@ -126,7 +126,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn col_slice<'a>(m: MatRef<'a, f64>, j: usize) -> &'a [f64] {
-    m.col(j).try_as_col_major().expect("contiguous column").as_slice()
+    m.col(j)
+        .try_as_col_major()
+        .expect("contiguous column")
+        .as_slice()
 }
 
 fn col_slice_mut<'a>(m: MatMut<'a, f64>, j: usize) -> &'a mut [f64] {
@@ -168,7 +171,7 @@ fn small_cholesky(g: MatRef<'_, f64>) -> Option<Mat<f64>> {
         for t in 0..j {
             d -= r[(t, j)] * r[(t, j)];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return None;
         }
         let djj = d.sqrt();
@@ -252,7 +255,11 @@ fn block_qr(
                 r[(i, j)] += s;
             }
         }
-        let nrm = col_slice(w.rb(), j).iter().map(|x| x * x).sum::<f64>().sqrt();
+        let nrm = col_slice(w.rb(), j)
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
         if nrm > 1e-10 * ref_norms[j] && nrm > 0.0 {
             r[(j, j)] = nrm;
             for x in col_slice_mut(w.rb_mut(), j) {
@@ -281,7 +288,11 @@ fn block_qr(
                     }
                 }
             }
-            let nrm = col_slice(w.rb(), j).iter().map(|x| x * x).sum::<f64>().sqrt();
+            let nrm = col_slice(w.rb(), j)
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt();
             if nrm > 1e-3 || attempt == 3 {
                 let inv = if nrm > 0.0 { 1.0 / nrm } else { 0.0 };
                 for x in col_slice_mut(w.rb_mut(), j) {
@@ -295,11 +306,7 @@ fn block_qr(
     r
 }
 
-fn random_orthonormal_block(
-    basis: MatRef<'_, f64>,
-    mut w: MatMut<'_, f64>,
-    rng: &mut SplitMix,
-) {
+fn random_orthonormal_block(basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>, rng: &mut SplitMix) {
     for j in 0..w.ncols() {
         for x in col_slice_mut(w.rb_mut(), j) {
             *x = rng.next_f64();
@@ -307,7 +314,13 @@ fn random_orthonormal_block(
     }
     let _ = block_cgs2(basis, w.rb_mut());
     let norms: Vec<f64> = (0..w.ncols())
-        .map(|j| col_slice(w.rb(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
+        .map(|j| {
+            col_slice(w.rb(), j)
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt()
+        })
         .collect();
     let _ = block_qr(basis, w, &norms, rng);
 }
@@ -329,7 +342,10 @@ pub fn block_krylov_schur(
     assert!(nkeep > 0, "block_krylov_schur: nkeep must be positive");
     let mut p = nkeep;
     let default_m = |p: usize| (2 * p).max(p + 3 * b);
-    let mut m = opts.basis_size.unwrap_or_else(|| default_m(p)).max(p + 2 * b);
+    let mut m = opts
+        .basis_size
+        .unwrap_or_else(|| default_m(p))
+        .max(p + 2 * b);
     assert!(
         m + b <= n,
         "block_krylov_schur: basis {m} + block {b} exceeds the dimension {n}; use a dense solver"
@@ -358,7 +374,13 @@ pub fn block_krylov_schur(
             stats.time_operator += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
             let ref_norms: Vec<f64> = (0..b)
-                .map(|j| col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
+                .map(|j| {
+                    col_slice(wb.as_ref(), j)
+                        .iter()
+                        .map(|x| x * x)
+                        .sum::<f64>()
+                        .sqrt()
+                })
                 .collect();
             let total = j0 + b;
             // Local three-term step against the previous block and the block itself (after a
@@ -371,16 +393,28 @@ pub fn block_krylov_schur(
                 let vl = v.as_ref().subcols(lo, total - lo);
                 let cl = matmul_tn(vl, wb.as_ref());
                 matmul_nn(wb.as_mut(), Accum::Add, vl, cl.as_ref(), -1.0);
-                c.as_mut().subrows_mut(lo, total - lo).copy_from(cl.as_ref());
+                c.as_mut()
+                    .subrows_mut(lo, total - lo)
+                    .copy_from(cl.as_ref());
             }
             for _pass in 0..3 {
                 let before: Vec<f64> = (0..b)
-                    .map(|j| col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt())
+                    .map(|j| {
+                        col_slice(wb.as_ref(), j)
+                            .iter()
+                            .map(|x| x * x)
+                            .sum::<f64>()
+                            .sqrt()
+                    })
                     .collect();
                 let c2 = block_cgs1(v.as_ref().subcols(0, total), wb.as_mut());
                 c += &c2;
                 let again = (0..b).any(|j| {
-                    let after = col_slice(wb.as_ref(), j).iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let after = col_slice(wb.as_ref(), j)
+                        .iter()
+                        .map(|x| x * x)
+                        .sum::<f64>()
+                        .sqrt();
                     after < std::f64::consts::FRAC_1_SQRT_2 * before[j]
                 });
                 if !again {
@@ -405,7 +439,6 @@ pub fn block_krylov_schur(
             let (basis, mut next) = v.as_mut().split_at_col_mut(total);
             let mut next = next.rb_mut().subcols_mut(0, b);
             next.copy_from(wb.as_ref());
-            let mut next = next;
             last_r = match block_cholqr2(next.rb_mut()) {
                 Some(r) => r,
                 None => block_qr(basis.rb(), next, &ref_norms, &mut rng),
@@ -417,8 +450,8 @@ pub fn block_krylov_schur(
         let t2 = Instant::now();
         let hm = h.as_ref().submatrix(0, 0, members, members);
         let hs = Mat::<f64>::from_fn(members, members, |i, j| 0.5 * (hm[(i, j)] + hm[(j, i)]));
-        let (s, u) = sym_eig(hs.as_ref())
-            .expect("dense symmetric eigensolver converges on a finite matrix");
+        let (s, u) =
+            sym_eig(hs.as_ref()).expect("dense symmetric eigensolver converges on a finite matrix");
         let theta: Vec<f64> = (0..members).rev().map(|i| s[i]).collect();
         let y = Mat::<f64>::from_fn(members, members, |i, j| u[(i, members - 1 - j)]);
         let mut estimates = vec![0.0; p];
@@ -470,11 +503,7 @@ pub fn block_krylov_schur(
             let xe = matmul(v.as_ref().subcols(0, members), y.as_ref().subcols(0, pe));
             let mut v2 = Mat::<f64>::zeros(n, m_new + 2 * b);
             v2.as_mut().subcols_mut(0, pe).copy_from(xe.as_ref());
-            random_orthonormal_block(
-                xe.as_ref(),
-                v2.as_mut().subcols_mut(pe, b),
-                &mut rng,
-            );
+            random_orthonormal_block(xe.as_ref(), v2.as_mut().subcols_mut(pe, b), &mut rng);
             v = v2;
             h = Mat::<f64>::zeros(m_new + b, m_new + b);
             for i in 0..pe {
@@ -537,7 +566,11 @@ mod tests {
         };
         let out = block_krylov_schur(&op, 20, &opts, &mut |snap| {
             let conv = snap.estimates[..12].iter().all(|&e| e < 1e-11);
-            if conv { Control::Stop } else { Control::Continue }
+            if conv {
+                Control::Stop
+            } else {
+                Control::Continue
+            }
         });
         for i in 0..12 {
             assert!(

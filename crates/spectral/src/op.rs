@@ -47,7 +47,11 @@ impl ShiftInvertOp {
     /// Wraps a Cholesky factorization of W − σA and the diagonal mass.
     #[track_caller]
     pub fn new(chol: SparseCholesky, mass: &[f64]) -> Self {
-        assert_eq!(chol.dim(), mass.len(), "ShiftInvertOp: mass length mismatch");
+        assert_eq!(
+            chol.dim(),
+            mass.len(),
+            "ShiftInvertOp: mass length mismatch"
+        );
         Self {
             chol,
             sqrt_mass: mass.iter().map(|m| m.sqrt()).collect(),

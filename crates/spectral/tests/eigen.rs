@@ -32,19 +32,25 @@ fn check_pairs(mesh: &TriMesh, b: &LaplaceBasis) {
     let k = b.k();
     // A-orthonormality.
     let g = Mat::<f64>::from_fn(k, k, |i, j| {
-        (0..n).map(|r| b.evecs[(r, i)] * b.mass[r] * b.evecs[(r, j)]).sum()
+        (0..n)
+            .map(|r| b.evecs[(r, i)] * b.mass[r] * b.evecs[(r, j)])
+            .sum()
     });
     let e = (&g - Mat::<f64>::identity(k, k)).norm_max();
     assert!(e < 1e-9, "A-orthonormality error {e}");
     // Residuals against W directly.
-    let wphi = noniso_mesh::operators::spmv(&w, &(0..n).map(|r| b.evecs[(r, k - 1)]).collect::<Vec<_>>());
+    let wphi =
+        noniso_mesh::operators::spmv(&w, &(0..n).map(|r| b.evecs[(r, k - 1)]).collect::<Vec<_>>());
     let mut s = 0.0;
     for r in 0..n {
         let d = wphi[r] - b.evals[k - 1] * b.mass[r] * b.evecs[(r, k - 1)];
         s += d * d / b.mass[r];
     }
     let area: f64 = b.mass.iter().sum();
-    assert!(s.sqrt() / (b.evals[k - 1] * area + 1.0) < 1e-8, "residual of the last pair");
+    assert!(
+        s.sqrt() / (b.evals[k - 1] * area + 1.0) < 1e-8,
+        "residual of the last pair"
+    );
     for i in 1..k {
         assert!(b.evals[i] >= b.evals[i - 1], "ascending");
     }
@@ -83,7 +89,10 @@ fn sphere_eigenvalues_and_multiplicities() {
     }
     // Subdivision 3 (642 vertices): a few percent; error shrinks ~4x per subdivision.
     assert!(errs[0] < 0.05, "{errs:?}");
-    assert!(errs[1] < errs[0] / 3.0, "error must shrink under refinement: {errs:?}");
+    assert!(
+        errs[1] < errs[0] / 3.0,
+        "error must shrink under refinement: {errs:?}"
+    );
 }
 
 #[test]
@@ -98,13 +107,20 @@ fn lanczos_matches_dense_solver() {
     assert_eq!(id.method, EigenMethod::Dense);
     for i in 0..k {
         let rel = (bl.evals[i] - bd.evals[i]).abs() / (bd.evals[i].abs() + 1.0);
-        assert!(rel < 1e-10, "eigenvalue {i}: {} vs {}", bl.evals[i], bd.evals[i]);
+        assert!(
+            rel < 1e-10,
+            "eigenvalue {i}: {} vs {}",
+            bl.evals[i],
+            bd.evals[i]
+        );
     }
     // Subspace of the first 30 (a clear gap is needed for subspace comparison).
     let kk = 30;
     let n = mesh.n_vertices();
     let c = Mat::<f64>::from_fn(kk, kk, |i, j| {
-        (0..n).map(|r| bl.evecs[(r, i)] * bl.mass[r] * bd.evecs[(r, j)]).sum()
+        (0..n)
+            .map(|r| bl.evecs[(r, i)] * bl.mass[r] * bd.evecs[(r, j)])
+            .sum()
     });
     let sv = c.singular_values().unwrap();
     let min_cos = sv.iter().cloned().fold(f64::INFINITY, f64::min);
@@ -116,13 +132,25 @@ fn two_components_give_two_zero_eigenvalues() {
     let a = icosphere(3);
     let off = a.n_vertices() as u32;
     let mut v = a.vertices().to_vec();
-    v.extend(a.vertices().iter().map(|p| [p[0] * 2.0 + 5.0, p[1] * 2.0, p[2] * 2.0]));
+    v.extend(
+        a.vertices()
+            .iter()
+            .map(|p| [p[0] * 2.0 + 5.0, p[1] * 2.0, p[2] * 2.0]),
+    );
     let mut f = a.faces().to_vec();
-    f.extend(a.faces().iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+    f.extend(
+        a.faces()
+            .iter()
+            .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+    );
     let mesh = TriMesh::new(v, f).unwrap();
     let (b, info) = LaplaceBasis::compute(&mesh, 10, &lanczos_opts()).unwrap();
     assert!(info.success, "{info:?}");
-    assert!(b.evals[0].abs() < 1e-9 && b.evals[1].abs() < 1e-9, "{:?}", b.evals);
+    assert!(
+        b.evals[0].abs() < 1e-9 && b.evals[1].abs() < 1e-9,
+        "{:?}",
+        b.evals
+    );
     assert!(b.evals[2] > 0.1, "{:?}", b.evals);
     // Sphere of radius 2 gives 2/4 = 0.5 (x3) before radius 1's 2 (x3).
     for i in 2..5 {
@@ -207,7 +235,10 @@ fn single_vector_lanczos_finds_all_copies_of_repeated_eigenvalues() {
 fn results_do_not_depend_on_thread_count() {
     let mesh = noniso_mesh::fixtures::bumpy_sphere(3, 0.1);
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| LaplaceBasis::compute(&mesh, 20, &lanczos_opts()).unwrap().0)
     };
     let a = run(1);
