@@ -9,7 +9,24 @@ import numpy as np
 import ot
 
 
+def sinkhorn_only():
+    d, tol, reps = sys.argv[2], float(sys.argv[3]), int(sys.argv[4])
+    Z = np.load(f"{d}/z.npy")
+    mu0 = np.load(f"{d}/mu0.npy")
+    mu = np.load(f"{d}/mu.npy")
+    M = -Z  # ot.sinkhorn's kernel is exp(-M / reg) = exp(Z) with reg = 1
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        T, log = ot.sinkhorn(mu0, mu, M, 1.0, numItermax=1_000_000, stopThr=tol, log=True)
+        times.append(time.perf_counter() - t)
+    marg = float(np.abs(T.sum(1) - mu0).sum() + np.abs(T.sum(0) - mu).sum())
+    print(json.dumps({"time": times, "iterations": int(log.get("niter", 0)), "marginal_error": marg}))
+
+
 def main():
+    if sys.argv[1] == "sinkhorn":
+        return sinkhorn_only()
     d, alpha, iters, tol, reps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
     D0 = np.load(f"{d}/d0.npy")
     D = np.load(f"{d}/d.npy")

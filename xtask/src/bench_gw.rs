@@ -67,12 +67,19 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut grad = true;
     let mut it = args.iter();
     while let Some(a) = it.next() {
-        let mut val = || it.next().ok_or_else(|| format!("{a} needs a value\n{USAGE}"));
+        let mut val = || {
+            it.next()
+                .ok_or_else(|| format!("{a} needs a value\n{USAGE}"))
+        };
         match a.as_str() {
             "--sizes" => {
                 sizes = val()?
                     .split(',')
-                    .map(|s| s.trim().parse::<usize>().map_err(|_| format!("bad size {s:?}")))
+                    .map(|s| {
+                        s.trim()
+                            .parse::<usize>()
+                            .map_err(|_| format!("bad size {s:?}"))
+                    })
                     .collect::<Result<_, _>>()?
             }
             "--iters" => iters = val()?.parse().map_err(|_| "bad --iters")?,
@@ -90,8 +97,18 @@ pub fn run(args: &[String]) -> Result<(), String> {
         rayon::current_num_threads()
     );
     println!(
-        "{:>6} {:>6} | {:>10} {:>10} {:>7} | {:>13} {:>13} {:>9} | {:>9} {:>9}",
-        "n0", "n", "ours [s]", "POT [s]", "ratio", "GW ours", "GW POT", "rel diff", "plan L1", "sweeps"
+        "{:>6} {:>6} | {:>10} {:>10} {:>7} | {:>13} {:>13} {:>9} | {:>9} {:>7} | {:>9}",
+        "n0",
+        "n",
+        "ours [s]",
+        "POT [s]",
+        "ratio",
+        "GW ours",
+        "GW POT",
+        "rel diff",
+        "plan L1",
+        "sweeps",
+        "GEMMs [s]"
     );
     for &n in &sizes {
         let mut rng = SmallRng::seed_from_u64(7 + n as u64);
@@ -120,7 +137,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
             res = Some(r);
         }
         let res = res.expect("at least one repetition");
-        let dir = workspace_root().join("target").join("bench-gw").join(format!("n{n}"));
+        let dir = workspace_root()
+            .join("target")
+            .join("bench-gw")
+            .join(format!("n{n}"));
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         save(&dir, "d0.npy", &d0)?;
         save(&dir, "d.npy", &d)?;
@@ -151,8 +171,32 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let pot_gw = js["gw_dist"].as_f64().unwrap_or(f64::NAN);
         let plan = js["plan_l1_diff"].as_f64().unwrap_or(f64::NAN);
         let ours_t = median(&times);
+        // The 2(I + 1) dense products D0 π Dᵀ both implementations must form (faer here).
+        let mut tmp = Mat::<f64>::zeros(n, n);
+        let mut x = Mat::<f64>::zeros(n, n);
+        let t = Instant::now();
+        for _ in 0..=iters {
+            let par = faer::get_global_parallelism();
+            faer::linalg::matmul::matmul(
+                tmp.as_mut(),
+                faer::Accum::Replace,
+                d0.as_ref(),
+                res.gamma.as_ref(),
+                1.0,
+                par,
+            );
+            faer::linalg::matmul::matmul(
+                x.as_mut(),
+                faer::Accum::Replace,
+                tmp.as_ref(),
+                d.as_ref(),
+                1.0,
+                par,
+            );
+        }
+        let gemm_t = t.elapsed().as_secs_f64();
         println!(
-            "{:>6} {:>6} | {:>10.4} {:>10.4} {:>6.1}x | {:>13.9} {:>13.9} {:>9.2e} | {:>9.2e} {:>9}",
+            "{:>6} {:>6} | {:>10.4} {:>10.4} {:>6.1}x | {:>13.9} {:>13.9} {:>9.2e} | {:>9.2e} {:>7} | {:>9.4}",
             n,
             n,
             ours_t,
@@ -162,12 +206,96 @@ pub fn run(args: &[String]) -> Result<(), String> {
             pot_gw,
             (res.gw_loss - pot_gw).abs() / pot_gw.abs(),
             plan,
-            res.info.sinkhorn_iterations
+            res.info.sinkhorn_iterations,
+            gemm_t
         );
     }
+    sinkhorn_only(*sizes.last().unwrap_or(&1000), alpha, tol, reps)?;
+    println!(
+        "(ratio = POT / ours, medians; GW = sum (D0_ij - D_kl)^2 pi_ik pi_jl; plan L1 = |pi_ours - pi_POT|_1; \
+         GEMMs = time of the 2(I+1) n^3 products alone, a floor for both codes)"
+    );
     if grad {
         gradient_cost(reps)?;
     }
+    Ok(())
+}
+
+/// One cold-started projection of the first GW kernel, K = exp(D0[μ0]Γ⁰[μ]Dᵀ/α), ours vs
+/// `ot.sinkhorn(μ0, μ, M = −ln K, reg = 1)` (same kernel, same marginals, same tolerance).
+fn sinkhorn_only(n: usize, alpha: f64, tol: f64, reps: usize) -> Result<(), String> {
+    let dir = workspace_root()
+        .join("target")
+        .join("bench-gw")
+        .join(format!("n{n}"));
+    let read = |name: &str| -> Result<Mat<f64>, String> {
+        let a = noniso_mesh::io::npy::read_npy(dir.join(name)).map_err(|e| e.to_string())?;
+        let (r, c) = a.dims2().ok_or("expected a matrix")?;
+        Ok(Mat::from_fn(r, c, |i, j| a.data[i * c + j]))
+    };
+    let (d0, d, pi0) = (read("d0.npy")?, read("d.npy")?, read("pi0.npy")?);
+    let m = 1.0 / n as f64;
+    // X = D0 π⁰ Dᵀ; Z = X / α (Γ-space log-kernel).
+    let mut tmp = Mat::<f64>::zeros(n, n);
+    let mut z = Mat::<f64>::zeros(n, n);
+    let par = faer::get_global_parallelism();
+    faer::linalg::matmul::matmul(
+        tmp.as_mut(),
+        faer::Accum::Replace,
+        d0.as_ref(),
+        pi0.as_ref(),
+        1.0,
+        par,
+    );
+    faer::linalg::matmul::matmul(
+        z.as_mut(),
+        faer::Accum::Replace,
+        tmp.as_ref(),
+        d.transpose(),
+        1.0 / alpha,
+        par,
+    );
+    save(&dir, "z.npy", &z)?;
+    let mu = vec![m; n];
+    let opts = SinkhornOptions::with_tol(tol);
+    let mut times = Vec::new();
+    let mut info = None;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let r = noniso_gw::sinkhorn_projection(z.as_ref(), &mu, &mu, None, &opts)
+            .map_err(|e| e.to_string())?;
+        times.push(t.elapsed().as_secs_f64());
+        info = Some(r.info);
+    }
+    let info = info.expect("at least one repetition");
+    let out = run_script(
+        "bench_gw.py",
+        &[
+            "sinkhorn".into(),
+            dir.display().to_string(),
+            tol.to_string(),
+            reps.max(1).to_string(),
+        ],
+    )?;
+    let js: serde_json::Value =
+        serde_json::from_str(out.trim()).map_err(|e| format!("bad POT output {out:?}: {e}"))?;
+    let pt = median(
+        &js["time"]
+            .as_array()
+            .ok_or("POT output lacks time")?
+            .iter()
+            .filter_map(|x| x.as_f64())
+            .collect::<Vec<_>>(),
+    );
+    let (ot_, pt_) = (median(&times), pt);
+    println!(
+        "one cold Sinkhorn projection, n0 = n = {n}: ours {ot_:.4} s ({} sweeps, violation {:.1e}) vs ot.sinkhorn {pt_:.4} s ({} iterations, violation {:.1e}): {:.1}x",
+        info.iterations,
+        info.marginal_error,
+        js["iterations"].as_u64().unwrap_or(0),
+        js["marginal_error"].as_f64().unwrap_or(f64::NAN),
+        pt_ / ot_
+    );
     Ok(())
 }
 
@@ -181,9 +309,8 @@ fn gradient_cost(reps: usize) -> Result<(), String> {
     let mu = vec![1.0 / n as f64; n];
     let (d0, mu0) = noniso_gw::grid_metric(&noniso_gw::GridOptions::default());
     let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).map_err(|e| e.to_string())?;
-    let o50 = GwOptions::with(0.005, 50);
-    let mut o5 = GwOptions::with(0.005, 5);
-    o5.sinkhorn = SinkhornOptions::with_tol(1e-10);
+    let lo = noniso_gw::LayerOptions::default();
+    let (o50, o5) = (lo.initial.clone(), lo.warm.clone());
     let (mut t50, mut t5, mut tb) = (Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
     for _ in 0..reps.max(1) {

@@ -124,13 +124,21 @@ fn run_case(
     let queries = embed(query_pts, &emb);
     let mesh = EmbeddedMesh::new(target.faces(), coords.clone(), k).map_err(|e| e.to_string())?;
     let opts = ProjectOptions::default();
+    // Setup = Projector::new plus the lazily built structures (first calls minus medians).
     let t = Instant::now();
     let proj = Projector::new(&mesh, &opts);
-    let build_s = t.elapsed().as_secs_f64();
+    let new_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    proj.project(&queries).map_err(|e| e.to_string())?;
+    let first_p = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    proj.nearest_vertices(&queries).map_err(|e| e.to_string())?;
+    let first_n = t.elapsed().as_secs_f64();
     let (precise_s, res) = time_median(reps, || proj.project(&queries));
     let res = res.map_err(|e| e.to_string())?;
     let (nearest_s, nv) = time_median(reps, || proj.nearest_vertices_with_stats(&queries));
     let nv = nv.map_err(|e| e.to_string())?;
+    let build_s = new_s + (first_p - precise_s).max(0.0) + (first_n - nearest_s).max(0.0);
     // Exhaustive search on the first n_exh queries, extrapolated to all.
     let n_q = queries.len() / k;
     let n_exh = n_exh.min(n_q).max(1);
@@ -244,7 +252,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let faust_t = load("faust_5k/vtx_5k/tr_reg_000.off")?;
     let faust_q = load("faust_5k/vtx_5k/tr_reg_001.off")?;
     let mut cases: Vec<(String, &TriMesh, Vec<[f64; 3]>, usize)> = Vec::new();
-    let ks: &[usize] = if quick { &[30] } else { &[30, 60, 120] };
+    let ks: &[usize] = if quick { &[30] } else { &[16, 30, 60, 120] };
     let fq: Vec<[f64; 3]> = faust_q.vertices().iter().take(5000).copied().collect();
     for &k in ks {
         cases.push((
@@ -277,8 +285,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         eprintln!("  {name}, k = {k} ...");
         let r = run_case(name, target, q, *k, reps, n_exh, pyfm)?;
         eprintln!(
-            "    precise {:.4} s, nearest vertex {:.4} s, exhaustive ~{:.2} s, pyFM {}",
+            "    precise {:.4} s ({}), nearest vertex {:.4} s, exhaustive ~{:.2} s, pyFM {}",
             r.precise_s,
+            r.face_method,
             r.nearest_s,
             r.exhaustive_s,
             r.pyfm_s.map_or("-".into(), |t| format!("{t:.2} s"))
@@ -286,7 +295,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         rows.push(r);
     }
     println!(
-        "| case | k | faces | build (s) | precise (s) | nearest vertex (s) | precise / NV | exhaustive (s) | exhaustive / precise | pyFM (s) | pyFM / precise | faces examined mean (max) | fraction of faces | same face as pyFM |"
+        "| case | k | faces | setup (s) | precise (s) | nearest vertex (s) | precise / NV | exhaustive (s) | exhaustive / precise | pyFM (s) | pyFM / precise | faces examined mean (max) | fraction of faces | same face as pyFM |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {

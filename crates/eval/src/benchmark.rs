@@ -6,9 +6,10 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::curve::{Curve, finite_mean};
+use crate::curve::{Curve, finite_mean, median};
 use crate::dataset::{Dataset, DatasetPaths, Pair};
 use crate::error::Result;
+use crate::geodesic_error::TargetDistances;
 use crate::plot::{Series, Table};
 use crate::readers::read_test_pairs;
 use crate::report::{EvalInputs, EvalOptions, evaluate};
@@ -24,7 +25,8 @@ pub struct MethodSummary {
     pub geodesic_error: PooledError,
     /// Mean over pairs of the per-pair mean conformal distortion.
     pub conformal_distortion_mean: f64,
-    /// Mean over pairs of the per-pair median conformal distortion.
+    /// Median over pairs of the per-pair median conformal distortion (+inf when most faces
+    /// of most pairs collapse, as for vertex maps with low coverage).
     pub conformal_distortion_median: f64,
     /// Mean over pairs of the per-pair mean area distortion.
     pub area_distortion_mean: f64,
@@ -77,11 +79,13 @@ pub fn benchmark_published_maps(
     for (a, b) in &pairs[..n] {
         let pair = Pair::load(root, dataset, a, b)?;
         let seg = pair.segmentations(false)?;
+        let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
         for method in pair.map_methods() {
             let map = pair.load_map(&method)?;
             let inputs = EvalInputs {
                 ground_truth: Some(&pair.ground_truth),
                 segmentation: seg.as_ref().map(|(x, y)| (x.as_slice(), y.as_slice())),
+                distances: Some(&fields),
                 ..Default::default()
             };
             let r = evaluate(&pair.source, &pair.target, &map, &inputs, opts)?;
@@ -127,7 +131,7 @@ pub fn benchmark_published_maps(
                 sym_curve: e.has_sym.then(|| Curve::cumulative(&e.sym, &th)),
             },
             conformal_distortion_mean: finite_mean(&e.conf),
-            conformal_distortion_median: finite_mean(&e.conf_med),
+            conformal_distortion_median: median(&e.conf_med),
             area_distortion_mean: finite_mean(&e.area),
             coverage: finite_mean(&e.cov),
             segmentation_compatibility: (!e.seg.is_empty()).then(|| finite_mean(&e.seg)),

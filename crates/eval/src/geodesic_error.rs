@@ -218,6 +218,54 @@ pub fn vertex_to_point_distances(
     (out, groups.len())
 }
 
+/// Fast-marching distance fields on a target from a set of vertices, computed once (in
+/// parallel) and shared by the evaluation of several maps onto the same target with the same
+/// ground truth (e.g. every published method of a benchmark pair).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TargetDistances {
+    /// Source vertices of the fields, sorted and unique.
+    pub vertices: Vec<u32>,
+    /// `fields[i]` = geodesic distance from `vertices[i]` to every target vertex.
+    pub fields: Vec<Vec<f64>>,
+    /// Number of target vertices the fields were computed on.
+    pub n_target_vertices: usize,
+}
+
+impl TargetDistances {
+    /// FMM fields from every distinct vertex in `vertices`.
+    pub fn new(target: &TriMesh, vertices: &[u32]) -> Self {
+        let mut v = vertices.to_vec();
+        v.sort_unstable();
+        v.dedup();
+        let fm = FastMarching::new(target);
+        let fields = v
+            .par_iter()
+            .map(|&x| fm.distances_from_vertices(&[x]))
+            .collect();
+        Self {
+            vertices: v,
+            fields,
+            n_target_vertices: target.n_vertices(),
+        }
+    }
+
+    /// The fields needed by ground truth `gt` (its target rows and symmetric rows).
+    pub fn for_ground_truth(target: &TriMesh, gt: &GroundTruth) -> Self {
+        let mut v = gt.target.clone();
+        if let Some(s) = &gt.target_sym {
+            v.extend(s);
+        }
+        Self::new(target, &v)
+    }
+
+    fn field(&self, v: u32) -> Option<&[f64]> {
+        self.vertices
+            .binary_search(&v)
+            .ok()
+            .map(|i| self.fields[i].as_slice())
+    }
+}
+
 /// The geodesic error of `map` (images of the source vertices on `target`) against `gt`
 /// (Kim et al. 2011 protocol): for each row i, d_M2(T12(source[i]), target[i]) / √area(M2).
 pub fn geodesic_error(
@@ -227,9 +275,31 @@ pub fn geodesic_error(
     gt: &GroundTruth,
     opts: &GeodesicErrorOptions,
 ) -> Result<GeodesicError> {
+    geodesic_error_with(source, target, map, gt, opts, None)
+}
+
+/// [`geodesic_error`] reusing precomputed distance fields (which must cover every target row
+/// of `gt`; missing fields are computed on the fly).
+pub fn geodesic_error_with(
+    source: &TriMesh,
+    target: &TriMesh,
+    map: &MapPoints,
+    gt: &GroundTruth,
+    opts: &GeodesicErrorOptions,
+    cache: Option<&TargetDistances>,
+) -> Result<GeodesicError> {
     let t0 = Instant::now();
     map.validate(source, target)?;
     gt.validate(source.n_vertices(), target.n_vertices())?;
+    if let Some(c) = cache {
+        if c.n_target_vertices != target.n_vertices() {
+            return Err(crate::error::EvalError::Mismatch(format!(
+                "distance cache was computed on {} vertices, the target has {}",
+                c.n_target_vertices,
+                target.n_vertices()
+            )));
+        }
+    }
     let norm = target.total_area().sqrt();
     let mut queries: Vec<(u32, Option<SurfacePoint>)> = gt
         .source
@@ -246,7 +316,27 @@ pub fn geodesic_error(
                 .map(|(&s, &t)| (t, map.points[s as usize])),
         );
     }
-    let (d, n_fm) = vertex_to_point_distances(target, &queries);
+    let (d, n_fm) = match cache {
+        Some(c) => {
+            let missing: Vec<(u32, Option<SurfacePoint>)> = queries
+                .iter()
+                .filter(|(v, p)| p.is_some() && c.field(*v).is_none())
+                .cloned()
+                .collect();
+            let (dm, n_fm) = vertex_to_point_distances(target, &missing);
+            let mut it = dm.into_iter();
+            let d = queries
+                .iter()
+                .map(|(v, p)| match (p, c.field(*v)) {
+                    (None, _) => f64::INFINITY,
+                    (Some(p), Some(field)) => point_distance(target, field, *v, p),
+                    (Some(_), None) => it.next().unwrap_or(f64::INFINITY),
+                })
+                .collect::<Vec<f64>>();
+            (d, n_fm)
+        }
+        None => vertex_to_point_distances(target, &queries),
+    };
     let d: Vec<f64> = d.iter().map(|x| x / norm).collect();
     let per_row = d[..n].to_vec();
     let per_row_sym = gt

@@ -34,7 +34,8 @@ pub use distortion::{
 pub use error::{EvalError, Result};
 pub use geodesic_error::{
     GeodesicError, GeodesicErrorOptions, GeodesicInfo, GroundTruth, SymmetryCompatibility,
-    geodesic_error, symmetry_compatibility, vertex_to_point_distances,
+    TargetDistances, geodesic_error, geodesic_error_with, symmetry_compatibility,
+    vertex_to_point_distances,
 };
 pub use map_points::MapPoints;
 pub use plot::{

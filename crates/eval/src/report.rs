@@ -12,7 +12,7 @@ use crate::distortion::{
 };
 use crate::error::Result;
 use crate::geodesic_error::{
-    GeodesicError, GeodesicErrorOptions, GroundTruth, SymmetryCompatibility, geodesic_error,
+    GeodesicError, GeodesicErrorOptions, GroundTruth, SymmetryCompatibility, geodesic_error_with,
     symmetry_compatibility,
 };
 use crate::map_points::MapPoints;
@@ -38,6 +38,9 @@ pub struct EvalInputs<'a> {
     pub segmentation: Option<(&'a [i64], &'a [i64])>,
     /// Intrinsic symmetries S1 of the source and S2 of the target.
     pub symmetries: Option<(&'a VertexMap, &'a VertexMap)>,
+    /// Precomputed geodesic distance fields on the target from the ground-truth rows (shared
+    /// across several maps of one pair).
+    pub distances: Option<&'a crate::geodesic_error::TargetDistances>,
 }
 
 /// Every measure of a map M1 → M2.
@@ -90,7 +93,7 @@ pub fn evaluate(
     map.validate(source, target)?;
     let geodesic_error = inputs
         .ground_truth
-        .map(|gt| geodesic_error(source, target, map, gt, &opts.geodesic))
+        .map(|gt| geodesic_error_with(source, target, map, gt, &opts.geodesic, inputs.distances))
         .transpose()?;
     let reversibility = inputs
         .reverse

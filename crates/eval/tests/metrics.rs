@@ -495,8 +495,20 @@ fn report_serializes_with_plain_names() {
         reverse: Some(&id),
         segmentation: Some((&labels, &labels)),
         symmetries: None,
+        distances: None,
     };
     let r = evaluate(&m, &st, &id, &inputs, &EvalOptions::default()).unwrap();
+    // The same evaluation with precomputed distance fields gives the same geodesic error.
+    let fields = noniso_eval::TargetDistances::for_ground_truth(&st, &gt);
+    let cached = EvalInputs {
+        distances: Some(&fields),
+        ..inputs
+    };
+    let rc = evaluate(&m, &st, &id, &cached, &EvalOptions::default()).unwrap();
+    assert_eq!(
+        rc.geodesic_error.as_ref().unwrap().per_row,
+        r.geodesic_error.as_ref().unwrap().per_row
+    );
     let j = serde_json::to_value(&r).unwrap();
     assert_eq!(j["geodesic_error"]["mean"], 0.0);
     assert_eq!(j["geodesic_error"]["sym_mean"], 0.0);

@@ -223,7 +223,13 @@ fn pair_loader_and_dataset_check() {
     assert_eq!(r.segmentation_compatibility, Some(1.0));
 
     // The published-map benchmark over the (single) test pair.
-    let sums = benchmark_published_maps(&dir.0, Dataset::ToscaNoniso5k, None, &EvalOptions::default()).unwrap();
+    let sums = benchmark_published_maps(
+        &dir.0,
+        Dataset::ToscaNoniso5k,
+        None,
+        &EvalOptions::default(),
+    )
+    .unwrap();
     assert_eq!(sums.len(), 2);
     assert_eq!((sums[0].method.as_str(), sums[0].pairs), ("BIM", 1));
     assert_eq!(sums[0].geodesic_error.mean, 0.0);

@@ -31,7 +31,10 @@ fn main() {
         Mat::from_fn(n, n, |i, j| d[(i, j)] / m)
     };
     let grid = std::env::args().nth(2).is_some_and(|s| s == "grid");
-    let iters: usize = std::env::args().nth(3).and_then(|s| s.parse().ok()).unwrap_or(10);
+    let iters: usize = std::env::args()
+        .nth(3)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10);
     let (d0, d) = (dist(&a), dist(&b));
     let (d0, mu0) = if grid {
         noniso_gw::grid_metric(&noniso_gw::GridOptions::default())

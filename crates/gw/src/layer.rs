@@ -19,7 +19,8 @@ use crate::gw::{GwInfo, GwOptions, GwProblem, GwStart, GwTape, entropic_gw, entr
 pub struct LayerOptions {
     /// The canonical grid (32 × 32, α_x = 1.1, α_y = 1.2; §5.3).
     pub grid: GridOptions,
-    /// GW options of the initial map: α = 0.005, I = 50 (§5.2.2, §5.4 "Timing").
+    /// GW options of the initial map: α = 0.005, I = 50 (§5.2.2, §5.4 "Timing"); this map is
+    /// not differentiated, so its projections stop at a marginal violation of 1e-6.
     pub initial: GwOptions,
     /// GW options of each warm-started, differentiated forward pass: α = 0.005, I = 5.
     pub warm: GwOptions,
@@ -27,9 +28,11 @@ pub struct LayerOptions {
 
 impl Default for LayerOptions {
     fn default() -> Self {
+        let mut initial = GwOptions::with(0.005, 50);
+        initial.sinkhorn.tol = 1e-6;
         Self {
             grid: GridOptions::default(),
-            initial: GwOptions::with(0.005, 50),
+            initial,
             warm: GwOptions::with(0.005, 5),
         }
     }

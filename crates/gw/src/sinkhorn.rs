@@ -64,6 +64,33 @@ pub(crate) fn exp_flush(x: f64) -> f64 {
     if x < -700.0 { 0.0 } else { v }
 }
 
+/// ln(x) for finite x > 0, branch-light so loops over it vectorize: x = m 2^e with
+/// m ∈ [√½, √2), ln m = 2 atanh(s), s = (m − 1)/(m + 1), |s| ≤ 0.172, by its series to s^17
+/// (truncation < 1e-16). Used for the over-relaxed scaling updates.
+#[inline]
+pub(crate) fn ln_fast(x: f64) -> f64 {
+    const LN2: f64 = std::f64::consts::LN_2;
+    let bits = x.to_bits();
+    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    if m > std::f64::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let mut p = 1.0 / 17.0;
+    p = p * s2 + 1.0 / 15.0;
+    p = p * s2 + 1.0 / 13.0;
+    p = p * s2 + 1.0 / 11.0;
+    p = p * s2 + 1.0 / 9.0;
+    p = p * s2 + 1.0 / 7.0;
+    p = p * s2 + 1.0 / 5.0;
+    p = p * s2 + 1.0 / 3.0;
+    p = p * s2 + 1.0;
+    2.0 * s * p + e as f64 * LN2
+}
+
 /// Dot product with four independent accumulators (vectorizable, order fixed).
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -471,7 +498,7 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
                     1.0 / t
                 } else {
                     // z^{1−ω} t^{−ω} = (1/t) (z t)^{1−ω}
-                    exp_flush((1.0 - omega) * (zs[k] * t).ln()) / t
+                    exp_flush((1.0 - omega) * ln_fast(zs[k] * t)) / t
                 };
                 *znk = zk;
                 let s = zk * mu[k];
@@ -507,7 +534,7 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
         ws.u[i] = if omega == 1.0 {
             1.0 / ws.r[i]
         } else {
-            exp_flush((1.0 - omega) * (ws.u[i] * ws.r[i]).ln()) / ws.r[i]
+            exp_flush((1.0 - omega) * ln_fast(ws.u[i] * ws.r[i])) / ws.r[i]
         };
     }
     Some(err)
@@ -534,42 +561,50 @@ pub(crate) fn project_in_place(
     info.absorptions = 1;
     let mut omega = opts.overrelaxation;
     let mut prev_err = f64::INFINITY;
-    while info.iterations < opts.max_iters.max(1) {
-        match sweep(mu0, mu, ws, omega) {
-            Some(err) => {
-                info.iterations += 1;
-                if err <= opts.tol * mass {
-                    break;
-                }
-                if err > 2.0 * prev_err && omega > 1.0 {
-                    omega = 1.0 + 0.7 * (omega - 1.0);
-                    if omega < 1.05 {
-                        omega = 1.0;
+    // The in-sweep estimate mixes the column violation before and the row violation after the
+    // w-update; when it passes, Γ is materialized and both marginals are measured exactly, and
+    // the sweeps resume if that exact violation is still above tol.
+    loop {
+        while info.iterations < opts.max_iters.max(1) {
+            match sweep(mu0, mu, ws, omega) {
+                Some(err) => {
+                    info.iterations += 1;
+                    if err <= opts.tol * mass {
+                        break;
+                    }
+                    if err > 2.0 * prev_err && omega > 1.0 {
+                        omega = 1.0 + 0.7 * (omega - 1.0);
+                        if omega < 1.05 {
+                            omega = 1.0;
+                        }
+                    }
+                    prev_err = err;
+                    let out = |x: &f64| *x < lo || *x > hi;
+                    if ws.u.iter().any(out) || ws.zs.iter().any(out) {
+                        absorb(f, g, ws);
+                        rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
+                        info.absorptions += 1;
+                        info.iterations += 1;
                     }
                 }
-                prev_err = err;
-                let out = |x: &f64| *x < lo || *x > hi;
-                if ws.u.iter().any(out) || ws.zs.iter().any(out) {
+                None => {
                     absorb(f, g, ws);
                     rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
                     info.absorptions += 1;
                     info.iterations += 1;
                 }
             }
-            None => {
-                absorb(f, g, ws);
-                rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
-                info.absorptions += 1;
-                info.iterations += 1;
-            }
+        }
+        // Materialize Γ = [u] K̃ [z] in place, fold the scalings into (f, g) and measure both
+        // marginals exactly.
+        absorb(f, g, ws);
+        let err = finalize(mu0, mu, ws);
+        info.marginal_error = err / mass;
+        info.converged = info.marginal_error <= opts.tol;
+        if info.converged || info.iterations >= opts.max_iters.max(1) {
+            break;
         }
     }
-    // Materialize Γ = [u] K̃ [z] in place, fold the scalings into (f, g) and measure both
-    // marginals exactly.
-    absorb(f, g, ws);
-    let err = finalize(mu0, mu, ws);
-    info.marginal_error = err / mass;
-    info.converged = info.marginal_error <= opts.tol;
     // Gauge (C.4): 1ᵀv = 1ᵀw.
     let c = 0.5 * (logsumexp(f) - logsumexp(g));
     f.iter_mut().for_each(|x| *x -= c);
@@ -727,5 +762,22 @@ mod tests {
         assert_eq!(exp_flush(-701.0), 0.0);
         assert_eq!(exp_flush(f64::NEG_INFINITY), 0.0);
         assert_eq!(exp_flush(0.0), 1.0);
+    }
+
+    #[test]
+    fn ln_fast_matches_std_ln() {
+        let mut worst = 0.0f64;
+        let mut x = 1e-300;
+        while x < 1e300 {
+            let (a, b) = (ln_fast(x), x.ln());
+            worst = worst.max((a - b).abs() / b.abs().max(1.0));
+            x *= 1.0137;
+        }
+        for &x in &[1.0, 1.0 + 1e-12, 1.0 - 1e-12, 0.999, 1.001, 2.0, 0.5] {
+            let (a, b) = (ln_fast(x), f64::ln(x));
+            // Near 1 the absolute error is what the over-relaxed updates see.
+            worst = worst.max((a - b).abs());
+        }
+        assert!(worst < 1e-15, "worst error {worst}");
     }
 }

@@ -254,7 +254,7 @@ fn gradient_matches_finite_differences_eta_below_one() {
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     let mut r = rng(13);
-    let (n0, n) = (150, 140); // above the parallel threshold of the Sinkhorn sweeps
+    let (n0, n) = (400, 350); // above the parallel threshold (2^17 entries) of the sweeps
     let d0 = dist(&points(&mut r, n0, 2));
     let d = dist(&points(&mut r, n, 3));
     let (mu0, mu) = (uniform(n0), random_measure(&mut r, n));

@@ -66,12 +66,24 @@ fn main() {
         }
     }
     let mesh = EmbeddedMesh::new(t.faces(), coords, k).unwrap();
-    for (fm, leaf, dm) in [
+    let mut variants = vec![
         (FaceMethod::Tree, 4, false),
         (FaceMethod::Tree, 4, true),
         (FaceMethod::Dense, 4, false),
         (FaceMethod::Auto, 4, false),
-    ] {
+    ];
+    if args.len() > 4 {
+        variants = vec![(
+            if args[4] == "dense" {
+                FaceMethod::Dense
+            } else {
+                FaceMethod::Tree
+            },
+            4,
+            false,
+        )];
+    }
+    for (fm, leaf, dm) in variants {
         let mut o = ProjectOptions::default();
         o.faces = fm;
         o.face_leaf_size = leaf;

@@ -108,7 +108,7 @@ impl BallTree {
 
     /// Lower bound on the squared distance from `p` to anything inside node `i`: the larger
     /// of the sphere and the slab bounds, lowered by a rounding margin.
-    #[inline]
+    #[inline(always)]
     pub fn lower_bound_sq(&self, i: usize, p: &[f64]) -> f64 {
         let k = self.k;
         let fr = &self.frames[3 * i * k..3 * (i + 1) * k];

@@ -26,7 +26,7 @@ pub(crate) struct FaceGram {
 }
 
 /// Evaluates `Q(s, t)` from the Gram entries.
-#[inline]
+#[inline(always)]
 fn quad(g: &FaceGram, d: f64, e: f64, f: f64, s: f64, t: f64) -> f64 {
     s * (g.a * s + g.b * t + 2.0 * d) + t * (g.b * s + g.c * t + 2.0 * e) + f
 }
@@ -34,7 +34,7 @@ fn quad(g: &FaceGram, d: f64, e: f64, f: f64, s: f64, t: f64) -> f64 {
 /// Minimizes `Q` over the triangle; returns `(s, t, Q(s, t))`, with `Q` clamped at zero.
 ///
 /// `d = e0·(a − p)`, `e = e1·(a − p)`, `f = |a − p|²`.
-#[inline]
+#[inline(always)]
 pub(crate) fn solve_gram(g: &FaceGram, d: f64, e: f64, f: f64) -> (f64, f64, f64) {
     let FaceGram { a, b, c } = *g;
     let det = a * c - b * b;
@@ -110,7 +110,7 @@ pub(crate) fn face_gram(a: &[f64], b: &[f64], c: &[f64]) -> FaceGram {
 const LANES: usize = 4;
 
 /// Query-dependent Gram entries `(D, E, F)` for the point `p` and the triangle `(a, b, c)`.
-#[inline]
+#[inline(always)]
 pub(crate) fn query_gram(p: &[f64], a: &[f64], b: &[f64], c: &[f64]) -> (f64, f64, f64) {
     let n = p.len();
     let (a, b, c) = (&a[..n], &b[..n], &c[..n]);
@@ -137,7 +137,7 @@ pub(crate) fn query_gram(p: &[f64], a: &[f64], b: &[f64], c: &[f64]) -> (f64, f6
 }
 
 /// `(|p − c|², (p − c)·e1, (p − c)·e2)`: the three sums of a ball-tree node test.
-#[inline]
+#[inline(always)]
 pub(crate) fn node_sums(p: &[f64], c: &[f64], e1: &[f64], e2: &[f64]) -> (f64, f64, f64) {
     let n = p.len();
     let (c, e1, e2) = (&c[..n], &e1[..n], &e2[..n]);
@@ -175,7 +175,7 @@ pub(crate) fn sq_dist_bary(p: &[f64], a: &[f64], b: &[f64], c: &[f64], w: [f64; 
 }
 
 /// Squared Euclidean distance between two k-vectors.
-#[inline]
+#[inline(always)]
 pub(crate) fn sq_dist(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len();
     let y = &y[..n];

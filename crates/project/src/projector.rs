@@ -3,17 +3,23 @@
 //!
 //! For a query b, Δmin (the distance to the nearest embedded vertex) bounds the optimal
 //! distance from above, since a vertex is a point of the mesh. App. A.2 then shows that a face
-//! f can hold the minimizer only if its lower bound δmin(f) − lmax(f) ≤ Δmin, the bound coming
-//! from the triangle inequality `|c − b| ≤ |q − b| + |c − q|` for a corner c and the minimizer
-//! q in f. We apply the same argument to *groups* of faces: a ball-tree node with centre c
-//! and radius r (containing all the corners, hence all the faces, of its subtree) can hold the
-//! minimizer only if `|c − b| − r ≤ Δ`, where Δ starts at Δmin and shrinks to the best exact
-//! face distance found so far. Nodes are visited best-first by that bound; at the leaves the
-//! thesis test itself (optional, [`ProjectOptions::thesis_face_test`]) and then the exact
-//! point–triangle projection are applied. No face is discarded unless its lower bound exceeds
-//! an exact upper bound (plus a rounding margin), so the result is the exact minimizer of
-//! (2.8) over all faces — identical to [`exhaustive_project`], ties going to the smallest face
-//! index in both.
+//! f can hold the minimizer only if δmin(f) − lmax(f) ≤ Δmin, from the triangle inequality
+//! `|c − b| ≤ |q − b| + |c − q|` for a corner c and the minimizer q in f. Two exact searches
+//! build on it ([`FaceMethod`]):
+//!
+//! - **Tree**: the same argument applied to *groups* of faces. A ball-tree node (a convex set
+//!   holding all the corners, hence all the faces, of its subtree; see the `bvh` module) can
+//!   hold the minimizer only if its lower bound is ≤ Δ, where Δ is the best exact face distance
+//!   found so far (optionally starting at Δmin). Nodes are visited best-first by that bound; in
+//!   the leaves the thesis test itself (optional, [`ProjectOptions::thesis_face_test`]) and the
+//!   exact point–triangle projection are applied.
+//! - **Dense**: the thesis' algorithm as such — all query–vertex distances by matrix products,
+//!   Δmin, the per-face A.2 test — made cheap per face (see the `dense` module).
+//!
+//! No face is discarded unless a lower bound on its distance exceeds an upper bound on the
+//! optimum (plus a rounding margin), and the winner is always chosen among exactly solved
+//! faces by (squared distance, face index), so the result is the exact minimizer of (2.8)
+//! over all faces — identical to [`exhaustive_project`], ties going to the smallest face index.
 
 use crate::bvh::BallTree;
 use crate::dense::{DenseHit, DenseIndex, DenseScratch, dense_block};
@@ -27,19 +33,21 @@ use noniso_mesh::SurfacePoint;
 use rayon::prelude::*;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 /// How candidate faces are found (both are exact and return identical results).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum FaceMethod {
-    /// Time both methods on a sample of 32 queries spread over the set and use the faster one.
+    /// Tree for k ≤ 16, dense for k ≥ 64; in between, time both methods on a sample of 64
+    /// queries spread over the set and use the faster one.
     #[default]
     Auto,
     /// Best-first ball-tree search (fast for low k and for queries near the surface).
     Tree,
     /// Dense App. A.2 elimination from all query–vertex distances (matrix products; fast for
-    /// high k and for queries far from the surface). See [`crate::dense`]-module docs.
+    /// high k and for queries far from the surface); see the [`crate::dense`] module.
     Dense,
 }
 
@@ -148,8 +156,10 @@ pub struct NearestVertices {
 pub struct Projector<'a> {
     mesh: &'a EmbeddedMesh,
     opts: ProjectOptions,
-    faces: BallTree,
-    verts: VertexSearch,
+    /// Face ball tree, built on first use (the dense method does not need it).
+    faces: OnceLock<BallTree>,
+    /// Vertex search structures, built on first use.
+    verts: OnceLock<VertexSearch>,
     dense: DenseIndex,
     grams: Vec<FaceGram>,
     lmax: Vec<f64>,
@@ -177,8 +187,19 @@ impl Ord for OrdF64 {
     }
 }
 
-/// Queries per block of the dense method (and per Auto timing sample).
+/// Auto: the tree without timing for k up to this (RHM's R^16, Elastic's R^6: the tree wins
+/// by far there).
+const AUTO_TREE_MAX_K: usize = 16;
+/// Auto: the dense method without timing from this k on (measured on FAUST and TOSCA,
+/// `cargo xtask bench project`).
+const AUTO_DENSE_MIN_K: usize = 64;
+/// Smallest dense block.
 const DENSE_BLOCK: usize = 32;
+/// Queries per Auto timing sample (one dense block of this size).
+const AUTO_SAMPLE: usize = 64;
+/// Target size (entries) of a dense block's distance matrix: large blocks amortize the
+/// packing of the vertex matrix inside the product, small ones stay in cache.
+const DENSE_ENTRIES: usize = 1 << 21;
 
 /// Per-query output.
 #[derive(Debug, Clone, Copy)]
@@ -218,20 +239,6 @@ impl<'a> Projector<'a> {
             })
             .unzip();
         let lmax2_global = lmax.iter().fold(0.0f64, |m, &l| m.max(l * l));
-        let prims: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
-        let (faces, verts) = rayon::join(
-            || {
-                BallTree::build(
-                    mesh.k,
-                    &mesh.coords,
-                    &prims,
-                    3,
-                    (0..nf as u32).collect(),
-                    opts.face_leaf_size,
-                )
-            },
-            || VertexSearch::new(mesh, opts.vertex_leaf_size),
-        );
         let dense = DenseIndex::new(&mesh.faces, &mesh.coords, mesh.k);
         let mut vertex_face = vec![(u32::MAX, 0u8); mesh.n_vertices()];
         for (fi, f) in mesh.faces.iter().enumerate().rev() {
@@ -242,8 +249,8 @@ impl<'a> Projector<'a> {
         Self {
             mesh,
             opts: opts.clone(),
-            faces,
-            verts,
+            faces: OnceLock::new(),
+            verts: OnceLock::new(),
             dense,
             grams,
             lmax,
@@ -253,19 +260,36 @@ impl<'a> Projector<'a> {
         }
     }
 
+    /// The face ball tree (built on first call; `Projector` is `Sync`, the build happens once).
+    fn face_tree(&self) -> &BallTree {
+        self.faces.get_or_init(|| {
+            let m = self.mesh;
+            let prims: Vec<u32> = m.faces.iter().flatten().copied().collect();
+            let ids = (0..m.n_faces() as u32).collect();
+            BallTree::build(m.k, &m.coords, &prims, 3, ids, self.opts.face_leaf_size)
+        })
+    }
+
+    /// The vertex search structures (built on first call).
+    fn vertex_search(&self) -> &VertexSearch {
+        self.verts
+            .get_or_init(|| VertexSearch::new(self.mesh, self.opts.vertex_leaf_size))
+    }
+
     /// The embedded mesh.
     pub fn mesh(&self) -> &EmbeddedMesh {
         self.mesh
     }
 
-    /// Wall time spent building the trees, seconds.
+    /// Wall time spent in [`Projector::new`] (per-face data and the dense index), seconds. The
+    /// ball trees are built on first use and their time is part of that call.
     pub fn build_time_s(&self) -> f64 {
         self.build_time_s
     }
 
     /// Number of ball-tree nodes over the faces.
     pub fn n_face_nodes(&self) -> usize {
-        self.faces.nodes.len()
+        self.face_tree().nodes.len()
     }
 
     /// Projects every query (row-major, `n × k`) onto the embedded mesh exactly.
@@ -280,13 +304,20 @@ impl<'a> Projector<'a> {
         let mut time_nearest = 0.0;
         let mut near_info: Option<(NearestMethod, f64)> = None;
         let method = match self.opts.faces {
-            FaceMethod::Auto if n >= 4 * DENSE_BLOCK => {
-                // Time both exact methods (identical results by construction) on one block of
-                // queries spread over the whole set (query order is often spatially coherent),
-                // then run the faster on everything.
-                let stride = n / DENSE_BLOCK;
-                let sample: Vec<f64> = (0..DENSE_BLOCK)
-                    .flat_map(|j| queries[j * stride * k..(j * stride + 1) * k].iter().copied())
+            FaceMethod::Auto if k <= AUTO_TREE_MAX_K => FaceMethod::Tree,
+            FaceMethod::Auto if k >= AUTO_DENSE_MIN_K => FaceMethod::Dense,
+            FaceMethod::Auto if n >= 4 * AUTO_SAMPLE => {
+                // Time both exact methods (identical results by construction) on the same
+                // sample spread over the whole set (query order is often spatially coherent),
+                // trees already built, then run the faster on everything.
+                self.face_tree();
+                let stride = n / AUTO_SAMPLE;
+                let sample: Vec<f64> = (0..AUTO_SAMPLE)
+                    .flat_map(|j| {
+                        queries[j * stride * k..(j * stride + 1) * k]
+                            .iter()
+                            .copied()
+                    })
                     .collect();
                 let (mut tn, mut ni) = (0.0, None);
                 let ta = Instant::now();
@@ -356,7 +387,13 @@ impl<'a> Projector<'a> {
         let k = mesh.k;
         let near = if self.opts.use_delta_min && !queries.is_empty() {
             let t = Instant::now();
-            let (h, m) = nearest_all(mesh, &self.verts, queries, self.opts.nearest, parallel);
+            let (h, m) = nearest_all(
+                mesh,
+                self.vertex_search(),
+                queries,
+                self.opts.nearest,
+                parallel,
+            );
             *time_nearest += t.elapsed().as_secs_f64();
             let ex = h.iter().map(|x| x.examined as f64).sum::<f64>() / h.len() as f64;
             *near_info = Some((m, ex));
@@ -364,13 +401,17 @@ impl<'a> Projector<'a> {
         } else {
             None
         };
+        let arch = pulp::Arch::new();
         let one = |i: usize, q: &[f64], sc: &mut Scratch| {
             let bound = near.as_ref().map_or(f64::INFINITY, |h| h[i].sq_dist);
             let p = mesh.load_query(q, &mut sc.buf).to_vec();
-            let mut hit = self.search(&p, bound, sc);
+            // Runtime SIMD dispatch (AVX2/AVX-512 where available): the kernels are inlined
+            // into the dispatched closure; no contraction or reassociation is introduced, so
+            // results are bit-identical to the portable build.
+            let mut hit = arch.dispatch(|| self.search(&p, bound, sc));
             if hit.face == u32::MAX {
                 // Only reachable through rounding at the Δmin bound: search unbounded.
-                hit = self.search(&p, f64::INFINITY, sc);
+                hit = arch.dispatch(|| self.search(&p, f64::INFINITY, sc));
             }
             let (point, sq_dist) = self.finish(&p, hit.face, hit.s, hit.t);
             Out {
@@ -398,10 +439,11 @@ impl<'a> Projector<'a> {
         }
     }
 
-    /// Dense search for a slice of queries, in blocks of `DENSE_BLOCK`.
+    /// Dense search for a slice of queries, in blocks of `DENSE_BLOCK` to 256 queries.
     fn run_dense(&self, queries: &[f64], parallel: bool) -> Vec<Out> {
         let mesh = self.mesh;
         let k = mesh.k;
+        let rows = (DENSE_ENTRIES / mesh.n_vertices()).clamp(DENSE_BLOCK, 256);
         let block = |sc: &mut (DenseScratch, Vec<DenseHit>, Vec<f64>), qb: &[f64]| -> Vec<Out> {
             let (dsc, hits, buf) = sc;
             buf.clear();
@@ -442,14 +484,14 @@ impl<'a> Projector<'a> {
         let init = || (DenseScratch::default(), Vec::new(), Vec::new());
         if parallel {
             queries
-                .par_chunks(DENSE_BLOCK * k)
+                .par_chunks(rows * k)
                 .map_init(init, |sc, qb| block(sc, qb))
                 .flatten_iter()
                 .collect()
         } else {
             let mut sc = init();
             queries
-                .chunks(DENSE_BLOCK * k)
+                .chunks(rows * k)
                 .flat_map(|qb| block(&mut sc, qb))
                 .collect()
         }
@@ -474,7 +516,7 @@ impl<'a> Projector<'a> {
         let t0 = Instant::now();
         let (h, method): (Vec<NearestHit>, _) = nearest_all(
             self.mesh,
-            &self.verts,
+            self.vertex_search(),
             queries,
             self.opts.nearest,
             self.opts.parallel,
@@ -507,9 +549,10 @@ impl<'a> Projector<'a> {
 
     /// Best-first search of the face tree for `p` (internal units) with the initial upper
     /// bound `bound` on the squared distance.
+    #[inline(always)]
     fn search(&self, p: &[f64], bound: f64, sc: &mut Scratch) -> Hit {
         let mesh = self.mesh;
-        let t = &self.faces;
+        let t = self.face_tree();
         let margin = |best: f64| best + 1e-12 * (best + self.lmax2_global);
         let mut hit = Hit {
             face: u32::MAX,

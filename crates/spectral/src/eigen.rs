@@ -454,11 +454,12 @@ fn lanczos_eigen(
     let mut monitor = |snap: &RitzSnapshot<'_>| -> Control {
         let pk = snap.vectors.ncols();
         // Skip the true residuals while the Krylov estimates show the wanted pairs are far from
-        // converged (relative T-residual above 1e-3).
+        // converged: a relative T-residual ‖Tx − θx‖/θ above 1e-6 means ρ ≳ 1e-6·λ̂/(λ̂+1),
+        // far above any useful tolerance.
         if snap.estimates[..k]
             .iter()
             .zip(snap.theta)
-            .any(|(&e, &t)| e.is_finite() && e > 1e-3 * t.abs())
+            .any(|(&e, &t)| e.is_finite() && e > 1e-6 * t.abs())
         {
             return Control::Continue;
         }
@@ -552,7 +553,16 @@ fn lanczos_eigen(
     timings.restart = st.time_restart;
     timings.residuals = t_res;
     timings.inertia = t_inertia;
-    let (lam, phi, res) = cand.expect("the monitor runs at least once");
+    let (lam, phi, res) = match cand {
+        Some(c) => c,
+        None => {
+            // The iteration ended (max_restarts) before any residual was evaluated.
+            let lam: Vec<f64> = outcome.theta.iter().map(|&t| lam_of(t)).collect();
+            let phi = to_phi(outcome.vectors.as_ref());
+            let res = relative_residuals(w, mhat, &lam, phi.as_ref());
+            (lam, phi, res)
+        }
+    };
     let evals: Vec<f64> = lam[..k].to_vec();
     let evecs = phi.as_ref().subcols(0, k).to_owned();
     let residuals: Vec<f64> = res[..k].to_vec();

@@ -13,6 +13,9 @@
 //!   (supernodal LBLᵀ of W − τA).
 //! - [`basis`]: [`LaplaceBasis`] (evals, A-orthonormal evecs, mass) with projection,
 //!   reconstruction, truncation and `.npz` I/O.
+//! - [`descriptors`]: HKS, WKS and landmark WKM; [`fmap`]: [`FunctionalMap`] C12 (thesis
+//!   direction), conversions to/from vertex and precise maps, estimation from descriptors,
+//!   ICP and ZoomOut; [`nn`]: exact blocked nearest-neighbour search in R^k.
 //! - [`factor`], [`dense`]: the sparse factorizations and deterministic parallel dense products.
 //!
 //! Conventions: W is the positive semi-definite weak cotangent Laplacian of noniso-mesh
@@ -33,13 +36,17 @@
 
 pub mod basis;
 pub mod dense;
+pub mod descriptors;
 pub mod eigen;
 pub mod error;
 pub mod factor;
+pub mod fmap;
 pub mod lanczos;
+pub mod nn;
 pub mod op;
 
 pub use basis::LaplaceBasis;
 pub use eigen::{EigenInfo, EigenOptions, GeneralizedEigen, generalized_eigen};
 pub use error::{Result, SpectralError};
+pub use fmap::FunctionalMap;
 pub use op::SymmetricOp;

@@ -16,7 +16,11 @@ const PBLOCK: usize = 4096;
 /// If the column counts differ or `points` is empty.
 #[track_caller]
 pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> (Vec<u32>, Vec<f64>) {
-    assert_eq!(queries.ncols(), points.ncols(), "nearest_rows: dimension mismatch");
+    assert_eq!(
+        queries.ncols(),
+        points.ncols(),
+        "nearest_rows: dimension mismatch"
+    );
     assert!(points.nrows() > 0, "nearest_rows: no points");
     let (nq, np) = (queries.nrows(), points.nrows());
     let pn: Vec<f64> = (0..np)
@@ -29,7 +33,9 @@ pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> (Vec<u
             let q0 = b * QBLOCK;
             let ql = QBLOCK.min(nq - q0);
             let q = queries.subrows(q0, ql);
-            let qn: Vec<f64> = (0..ql).map(|i| q.row(i).iter().map(|x| x * x).sum()).collect();
+            let qn: Vec<f64> = (0..ql)
+                .map(|i| q.row(i).iter().map(|x| x * x).sum())
+                .collect();
             let mut best = vec![f64::INFINITY; ql];
             let mut arg = vec![0u32; ql];
             let mut p0 = 0;
@@ -76,7 +82,9 @@ mod tests {
     fn matches_naive_search() {
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 11) as f64) / (1u64 << 53) as f64
         };
         let (nq, np, d) = (700, 5000, 7);

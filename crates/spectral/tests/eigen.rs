@@ -246,3 +246,17 @@ fn results_do_not_depend_on_thread_count() {
     assert_eq!(a.evals, b.evals);
     assert_eq!((&a.evecs - &b.evecs).norm_max(), 0.0);
 }
+
+#[test]
+fn non_convergence_is_reported_in_info_not_as_an_error() {
+    let mesh = icosphere(3);
+    let mut o = lanczos_opts();
+    o.max_restarts = 0;
+    o.basis_size = Some(60);
+    o.block_size = 4;
+    let (b, info) = LaplaceBasis::compute(&mesh, 40, &o).unwrap();
+    assert!(!info.success, "{info:?}");
+    assert_eq!(b.k(), 40);
+    assert!(info.converged < 40);
+    assert_eq!(info.residuals.len(), 40);
+}

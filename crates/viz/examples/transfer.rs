@@ -40,7 +40,8 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
         yaw: 45.0,
         pitch: 20.0,
     };
-    texture_transfer_image(&map, &src, &tgt, &tex, &side)?.write_png(out.join("texture_side.png"))?;
+    texture_transfer_image(&map, &src, &tgt, &tex, &side)?
+        .write_png(out.join("texture_side.png"))?;
     let uv2 = planar_uv(&tgt);
     let uv1 = pull_back_uv(&map, &src, &tgt, &uv2)?;
     let img = tex.to_image(1024);
@@ -48,6 +49,10 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
     write_textured_obj(out.join("source.obj"), &src, &uv1, &img)?;
     write_gltf(out.join("source.glb"), &src, &uv1, &img)?;
     write_gltf(out.join("target.gltf"), &tgt, &uv2, &img)?;
-    println!("wrote {} ({:.2} s)", out.display(), t.elapsed().as_secs_f64());
+    println!(
+        "wrote {} ({:.2} s)",
+        out.display(),
+        t.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -111,7 +111,14 @@ pub fn render(mesh: &TriMesh, shading: &Shading<'_>, opts: &RenderOptions) -> Re
             opts.width, opts.height, opts.supersample
         )));
     }
-    let cam = Camera::fit_in_frame(mesh, opts.view, opts.frame, opts.width, opts.height, opts.margin);
+    let cam = Camera::fit_in_frame(
+        mesh,
+        opts.view,
+        opts.frame,
+        opts.width,
+        opts.height,
+        opts.margin,
+    );
     render_with_camera(mesh, shading, &cam, opts)
 }
 

@@ -200,7 +200,12 @@ fn cube_views() {
     o.frame = Frame::z_up();
     let cols: Vec<[f64; 3]> = m.vertices().iter().map(|p| [p[2], 0.0, 0.0]).collect();
     let img = render(&m, &Shading::VertexColors(&cols), &o).unwrap();
-    assert!(img.get(20, 1)[0] > 240 && img.get(20, 38)[0] < 15, "{:?} {:?}", img.get(20, 1), img.get(20, 38));
+    assert!(
+        img.get(20, 1)[0] > 240 && img.get(20, 38)[0] < 15,
+        "{:?} {:?}",
+        img.get(20, 1),
+        img.get(20, 38)
+    );
     // Side view sees the face x = 1 head-on.
     let img = render(
         &m,

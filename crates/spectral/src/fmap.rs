@@ -1,0 +1,435 @@
+//! Functional maps in the thesis' direction (§2.1): C12 (k1 × k2) maps functions on M2 to
+//! functions on M1, C12 = Ψ1† P12 Ψ2 with Ψ† = Ψᵀ A. Conversions to and from vertex / precise
+//! maps (nearest neighbour in the spectral embedding: eq. 2.4 restricted to vertices, and the
+//! original OBCS12 recovery eq. 2.6 of §2.1.3), estimation from descriptors (descriptor
+//! preservation + Laplacian commutativity, as used with WKS/WKM in §2.3.1), ICP refinement
+//! (Ovsjanikov et al. 2012) and ZoomOut (Melzi et al. 2019).
+//!
+//! Relation to pyFM: pyFM's `FM_12` (k2 × k1) maps functions on mesh 1 to mesh 2, i.e. it is
+//! our C21; our C12 corresponds to pyFM's `FM_21`. pyFM's `p2p_21` (for each vertex of mesh 2 a
+//! vertex of mesh 1) is our vertex map T21.
+
+use faer::{Mat, MatRef};
+
+use crate::basis::LaplaceBasis;
+use crate::dense::{matmul, matmul_tn};
+use crate::error::{Result, SpectralError};
+use crate::nn::nearest_rows;
+use noniso_mesh::{PreciseMap, TriMesh};
+
+/// A functional map C12 (k1 × k2) from functions on M2 to functions on M1.
+#[derive(Debug, Clone)]
+pub struct FunctionalMap {
+    /// The matrix C12 (k1 × k2).
+    pub c12: Mat<f64>,
+}
+
+fn check_vertex_map(targets: &[u32], n1: usize, n2: usize) -> Result<()> {
+    if targets.len() != n1 {
+        return Err(SpectralError::Shape {
+            what: "vertex map".into(),
+            expected: format!("{n1} entries (vertices of M1)"),
+            got: format!("{} entries", targets.len()),
+        });
+    }
+    if let Some((i, &t)) = targets.iter().enumerate().find(|&(_, &t)| t as usize >= n2) {
+        return Err(SpectralError::Shape {
+            what: format!("vertex map entry {i}"),
+            expected: format!("a vertex of M2 (< {n2})"),
+            got: t.to_string(),
+        });
+    }
+    Ok(())
+}
+
+/// Ψ1† (P12 Ψ2) for P12 Ψ2 given row by row.
+fn project_rows(b1: &LaplaceBasis, p_psi2: MatRef<'_, f64>) -> Mat<f64> {
+    let ap = Mat::<f64>::from_fn(p_psi2.nrows(), p_psi2.ncols(), |i, j| {
+        b1.mass[i] * p_psi2[(i, j)]
+    });
+    matmul_tn(b1.evecs.as_ref(), ap.as_ref())
+}
+
+impl FunctionalMap {
+    /// Rows k1.
+    pub fn k1(&self) -> usize {
+        self.c12.nrows()
+    }
+    /// Columns k2.
+    pub fn k2(&self) -> usize {
+        self.c12.ncols()
+    }
+
+    /// C12 = Ψ1† P12 Ψ2 for a vertex map T12 (`targets[i]` = vertex of M2 for vertex i of M1).
+    ///
+    /// # Errors
+    /// If the map length is not #V1 or an entry is not a vertex of M2.
+    pub fn from_vertex_map(b1: &LaplaceBasis, b2: &LaplaceBasis, targets: &[u32]) -> Result<Self> {
+        check_vertex_map(targets, b1.n_vertices(), b2.n_vertices())?;
+        let p = Mat::<f64>::from_fn(targets.len(), b2.k(), |i, j| {
+            b2.evecs[(targets[i] as usize, j)]
+        });
+        Ok(Self {
+            c12: project_rows(b1, p.as_ref()),
+        })
+    }
+
+    /// C12 = Ψ1† P12 Ψ2 for a precise map (barycentric rows of P12).
+    ///
+    /// # Errors
+    /// If the map does not fit the bases' vertex counts.
+    pub fn from_precise_map(
+        b1: &LaplaceBasis,
+        b2: &LaplaceBasis,
+        map: &PreciseMap,
+        target: &TriMesh,
+    ) -> Result<Self> {
+        if map.len() != b1.n_vertices() || target.n_vertices() != b2.n_vertices() {
+            return Err(SpectralError::Shape {
+                what: "precise map".into(),
+                expected: format!(
+                    "{} source points onto {} target vertices",
+                    b1.n_vertices(),
+                    b2.n_vertices()
+                ),
+                got: format!("{} points onto {} vertices", map.len(), target.n_vertices()),
+            });
+        }
+        let mut p = Mat::<f64>::zeros(map.len(), b2.k());
+        for (i, v, w) in map.triplets(target) {
+            for j in 0..b2.k() {
+                p[(i, j)] += w * b2.evecs[(v, j)];
+            }
+        }
+        Ok(Self {
+            c12: project_rows(b1, p.as_ref()),
+        })
+    }
+
+    /// Vertex map T12 minimizing ‖Ψ1 C12 − P12 Ψ2‖_{A1} over vertex-to-vertex P12 (eq. 2.4
+    /// restricted to vertices): for every vertex of M1 the vertex of M2 whose row of Ψ2 is
+    /// nearest to its row of Ψ1 C12 in R^{k2}.
+    ///
+    /// # Panics
+    /// If the bases are smaller than C12.
+    #[track_caller]
+    pub fn to_vertex_map(&self, b1: &LaplaceBasis, b2: &LaplaceBasis) -> Vec<u32> {
+        let q = matmul(b1.evecs.as_ref().subcols(0, self.k1()), self.c12.as_ref());
+        nearest_rows(q.as_ref(), b2.evecs.as_ref().subcols(0, self.k2())).0
+    }
+
+    /// Vertex map T12 of the original recovery of Ovsjanikov et al. 2012 (eq. 2.6): for every
+    /// vertex i of M1 the vertex j of M2 whose transported delta function C12 (Ψ2†)_{:,j} is
+    /// nearest to the delta function (Ψ1†)_{:,i} in R^{k1}.
+    #[track_caller]
+    pub fn to_vertex_map_obcs(&self, b1: &LaplaceBasis, b2: &LaplaceBasis) -> Vec<u32> {
+        let (k1, k2) = (self.k1(), self.k2());
+        let q = Mat::<f64>::from_fn(b1.n_vertices(), k1, |i, j| b1.evecs[(i, j)] * b1.mass[i]);
+        let d2 = Mat::<f64>::from_fn(b2.n_vertices(), k2, |i, j| b2.evecs[(i, j)] * b2.mass[i]);
+        // Rows of (C12 Ψ2†)ᵀ = (Ψ2† )ᵀ C12ᵀ.
+        let pts = matmul(d2.as_ref(), self.c12.transpose());
+        nearest_rows(q.as_ref(), pts.as_ref()).0
+    }
+
+    /// Transfers a function on M2 to M1: Ψ1 C12 Ψ2† f2.
+    #[track_caller]
+    pub fn transfer(&self, b1: &LaplaceBasis, b2: &LaplaceBasis, f2: &[f64]) -> Vec<f64> {
+        let c2 = b2.truncate(self.k2()).project_vec(f2);
+        let c1: Vec<f64> = (0..self.k1())
+            .map(|i| (0..self.k2()).map(|j| self.c12[(i, j)] * c2[j]).sum())
+            .collect();
+        let m = MatRef::from_column_major_slice(&c1, c1.len(), 1);
+        let f1 = b1.truncate(self.k1()).reconstruct(m);
+        (0..f1.nrows()).map(|i| f1[(i, 0)]).collect()
+    }
+}
+
+/// Options of [`estimate_from_descriptors`] (pyFM's defaults).
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct FmapEstimateOptions {
+    /// Weight of descriptor preservation ½‖C12 B2 − B1‖²_F, B_i = Ψi† F_i. Default 1e-1.
+    pub descr_mu: f64,
+    /// Weight of Laplacian commutativity ½ Σ_ij C_ij² D_ij / ‖D‖_F, D_ij = (λ̂1_i − λ̂2_j)²
+    /// with λ̂ the eigenvalues of the shapes scaled to unit area. Default 1e-3.
+    pub lap_mu: f64,
+    /// Scale every descriptor column to unit A-norm (the same factor on both shapes, from M1).
+    /// Default true.
+    pub normalize: bool,
+}
+
+impl Default for FmapEstimateOptions {
+    fn default() -> Self {
+        Self {
+            descr_mu: 1e-1,
+            lap_mu: 1e-3,
+            normalize: true,
+        }
+    }
+}
+
+/// Estimates C12 (k1 × k2) from corresponding descriptors F1 (#V1 × d) and F2 (#V2 × d) by
+/// minimizing descriptor preservation plus Laplacian commutativity. The energy is separable
+/// in the rows of C12: row i solves (μ_d B2 B2ᵀ + μ_l diag(D_i·)) c_i = μ_d B2 b1_i, solved
+/// exactly by Cholesky.
+///
+/// # Errors
+/// If the descriptor matrices do not fit the bases or have different column counts.
+pub fn estimate_from_descriptors(
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    f1: MatRef<'_, f64>,
+    f2: MatRef<'_, f64>,
+    opts: &FmapEstimateOptions,
+) -> Result<FunctionalMap> {
+    if f1.nrows() != b1.n_vertices() || f2.nrows() != b2.n_vertices() || f1.ncols() != f2.ncols() {
+        return Err(SpectralError::Shape {
+            what: "descriptors".into(),
+            expected: format!("{} × d and {} × d", b1.n_vertices(), b2.n_vertices()),
+            got: format!(
+                "{} × {} and {} × {}",
+                f1.nrows(),
+                f1.ncols(),
+                f2.nrows(),
+                f2.ncols()
+            ),
+        });
+    }
+    let d = f1.ncols();
+    let scale: Vec<f64> = (0..d)
+        .map(|j| {
+            if !opts.normalize {
+                return 1.0;
+            }
+            let s: f64 = (0..f1.nrows())
+                .map(|i| b1.mass[i] * f1[(i, j)].powi(2))
+                .sum();
+            if s > 0.0 { 1.0 / s.sqrt() } else { 1.0 }
+        })
+        .collect();
+    let g1 = Mat::<f64>::from_fn(f1.nrows(), d, |i, j| f1[(i, j)] * scale[j]);
+    let g2 = Mat::<f64>::from_fn(f2.nrows(), d, |i, j| f2[(i, j)] * scale[j]);
+    let bb1 = b1.project(g1.as_ref()); // k1 × d
+    let bb2 = b2.project(g2.as_ref()); // k2 × d
+    let (k1, k2) = (b1.k(), b2.k());
+    // Eigenvalues of the unit-area shapes, so the commutativity term is scale invariant.
+    let (a1, a2): (f64, f64) = (b1.mass.iter().sum(), b2.mass.iter().sum());
+    let dmat = Mat::<f64>::from_fn(k1, k2, |i, j| (b1.evals[i] * a1 - b2.evals[j] * a2).powi(2));
+    let dn = dmat.norm_l2().max(1e-300);
+    let gram = matmul_tn(bb2.transpose(), bb2.transpose()); // k2 × k2 = B2 B2ᵀ
+    let rhs = matmul_tn(bb2.transpose(), bb1.transpose()); // k2 × k1 = B2 B1ᵀ
+    let mut c = Mat::<f64>::zeros(k1, k2);
+    for i in 0..k1 {
+        let m = Mat::<f64>::from_fn(k2, k2, |a, b| {
+            opts.descr_mu * gram[(a, b)]
+                + if a == b {
+                    opts.lap_mu * dmat[(i, a)] / dn
+                } else {
+                    0.0
+                }
+        });
+        let r = Mat::<f64>::from_fn(k2, 1, |a, _| opts.descr_mu * rhs[(a, i)]);
+        let sol = match m.llt(faer::Side::Lower) {
+            Ok(l) => faer::prelude::Solve::solve(&l, &r),
+            Err(_) => {
+                // Singular (e.g. the constant row with too few descriptors): least squares via
+                // a tiny ridge.
+                let mr = Mat::<f64>::from_fn(k2, k2, |a, b| {
+                    m[(a, b)] + if a == b { 1e-12 } else { 0.0 }
+                });
+                let l = mr
+                    .llt(faer::Side::Lower)
+                    .map_err(|e| SpectralError::Factorization {
+                        what: format!("descriptor system of row {i}"),
+                        message: format!("{e:?}"),
+                    })?;
+                faer::prelude::Solve::solve(&l, &r)
+            }
+        };
+        for a in 0..k2 {
+            c[(i, a)] = sol[(a, 0)];
+        }
+    }
+    Ok(FunctionalMap { c12: c })
+}
+
+/// One iteration of a refinement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefineStep {
+    /// Iteration index.
+    pub iteration: usize,
+    /// Size of C12 after the step.
+    pub k1: usize,
+    /// Size of C12 after the step.
+    pub k2: usize,
+    /// Vertices of M1 whose image changed in this step.
+    pub changed: usize,
+    /// ‖Ψ1 C12 − P12 Ψ2‖²_{A1} of the vertex map of this step (the eq. 2.4 objective).
+    pub energy: f64,
+}
+
+/// Result of ICP / ZoomOut.
+#[derive(Debug, Clone)]
+pub struct RefineResult {
+    /// The refined functional map.
+    pub map: FunctionalMap,
+    /// The vertex map T12 of the last step.
+    pub vertex_map: Vec<u32>,
+    /// Per-iteration history.
+    pub history: Vec<RefineStep>,
+    /// Stopped because no vertex changed.
+    pub converged: bool,
+}
+
+fn objective(c: &FunctionalMap, b1: &LaplaceBasis, b2: &LaplaceBasis, t: &[u32]) -> f64 {
+    let q = matmul(b1.evecs.as_ref().subcols(0, c.k1()), c.c12.as_ref());
+    (0..t.len())
+        .map(|i| {
+            let s: f64 = (0..c.k2())
+                .map(|j| (q[(i, j)] - b2.evecs[(t[i] as usize, j)]).powi(2))
+                .sum();
+            b1.mass[i] * s
+        })
+        .sum()
+}
+
+/// Options of [`icp`].
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct IcpOptions {
+    /// Maximum iterations. Default 10.
+    pub max_iterations: usize,
+    /// Project C12 to the nearest orthogonal matrix each step (the original method, valid for
+    /// near-isometries). Default true.
+    pub orthogonal: bool,
+}
+
+impl Default for IcpOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 10,
+            orthogonal: true,
+        }
+    }
+}
+
+/// ICP refinement of Ovsjanikov et al. 2012: alternate the vertex map T12 (nearest neighbour,
+/// [`FunctionalMap::to_vertex_map`]) and C12 = Ψ1† P12 Ψ2 (projected to the nearest orthogonal
+/// matrix U Vᵀ when `orthogonal`). Stops when no vertex changes.
+///
+/// # Errors
+/// Propagates conversion errors (none for consistent bases).
+pub fn icp(
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    init: &FunctionalMap,
+    opts: &IcpOptions,
+) -> Result<RefineResult> {
+    let (k1, k2) = (init.k1(), init.k2());
+    let (s1, s2) = (b1.truncate(k1), b2.truncate(k2));
+    let mut c = init.clone();
+    let mut t = c.to_vertex_map(&s1, &s2);
+    let mut history = Vec::new();
+    let mut converged = false;
+    for it in 0..opts.max_iterations {
+        let mut next = FunctionalMap::from_vertex_map(&s1, &s2, &t)?;
+        if opts.orthogonal {
+            let svd = next
+                .c12
+                .thin_svd()
+                .map_err(|e| SpectralError::DenseEigen(format!("{e:?}")))?;
+            next.c12 = svd.U() * svd.V().transpose();
+        }
+        let t2 = next.to_vertex_map(&s1, &s2);
+        let changed = t.iter().zip(&t2).filter(|(a, b)| a != b).count();
+        c = next;
+        t = t2;
+        history.push(RefineStep {
+            iteration: it,
+            k1,
+            k2,
+            changed,
+            energy: objective(&c, &s1, &s2, &t),
+        });
+        if changed == 0 {
+            converged = true;
+            break;
+        }
+    }
+    Ok(RefineResult {
+        map: c,
+        vertex_map: t,
+        history,
+        converged,
+    })
+}
+
+/// Options of [`zoomout`].
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct ZoomOutOptions {
+    /// Final size k_end of the (square) C12; `None` = min of the basis sizes.
+    pub k_end: Option<usize>,
+    /// Increment of k per iteration. Default 1 (Melzi et al. 2019).
+    pub step: usize,
+}
+
+impl Default for ZoomOutOptions {
+    fn default() -> Self {
+        Self {
+            k_end: None,
+            step: 1,
+        }
+    }
+}
+
+/// ZoomOut (Melzi et al. 2019): starting from C12 (k × k), repeat: vertex map T12 by nearest
+/// neighbour of the rows of Ψ1[:, :k] C12 among the rows of Ψ2[:, :k]; k ← k + step;
+/// C12 = Ψ1[:, :k]† P12 Ψ2[:, :k]; until k = k_end. The last vertex map is recomputed from the
+/// final C12.
+///
+/// # Errors
+/// If k_end exceeds a basis size.
+pub fn zoomout(
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    init: &FunctionalMap,
+    opts: &ZoomOutOptions,
+) -> Result<RefineResult> {
+    let kmax = b1.k().min(b2.k());
+    let k_end = opts.k_end.unwrap_or(kmax);
+    if k_end > kmax {
+        return Err(SpectralError::TooManyEigenpairs {
+            requested: k_end,
+            dim: kmax,
+        });
+    }
+    let step = opts.step.max(1);
+    let mut c = init.clone();
+    let mut t = c.to_vertex_map(b1, b2);
+    let mut k = c.k1().min(c.k2());
+    let mut history = Vec::new();
+    let mut it = 0;
+    while k < k_end {
+        k = (k + step).min(k_end);
+        let (s1, s2) = (b1.truncate(k), b2.truncate(k));
+        c = FunctionalMap::from_vertex_map(&s1, &s2, &t)?;
+        let t2 = c.to_vertex_map(&s1, &s2);
+        let changed = t.iter().zip(&t2).filter(|(a, b)| a != b).count();
+        t = t2;
+        history.push(RefineStep {
+            iteration: it,
+            k1: k,
+            k2: k,
+            changed,
+            energy: objective(&c, &s1, &s2, &t),
+        });
+        it += 1;
+    }
+    Ok(RefineResult {
+        map: c,
+        vertex_map: t,
+        history,
+        converged: true,
+    })
+}

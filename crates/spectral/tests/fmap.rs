@@ -1,0 +1,249 @@
+//! Functional maps and descriptors on generated meshes with exact ground truth.
+
+use faer::Mat;
+use noniso_mesh::TriMesh;
+use noniso_mesh::fixtures::{bumpy_sphere, sphere_pair};
+use noniso_spectral::descriptors::{HksOptions, WksOptions, hks, landmark_wkm, wks};
+use noniso_spectral::fmap::{
+    FmapEstimateOptions, IcpOptions, ZoomOutOptions, estimate_from_descriptors, icp, zoomout,
+};
+use noniso_spectral::{EigenOptions, FunctionalMap, LaplaceBasis};
+
+/// The mesh with its vertices renumbered: vertex i of `m` is vertex perm[i] of the result.
+fn permuted(m: &TriMesh) -> (TriMesh, Vec<u32>) {
+    let n = m.n_vertices();
+    let perm: Vec<u32> = (0..n).map(|i| ((i * 7919 + 13) % n) as u32).collect();
+    let mut v = vec![[0.0; 3]; n];
+    for i in 0..n {
+        v[perm[i] as usize] = m.vertices()[i];
+    }
+    let f = m
+        .faces()
+        .iter()
+        .map(|t| {
+            [
+                perm[t[0] as usize],
+                perm[t[1] as usize],
+                perm[t[2] as usize],
+            ]
+        })
+        .collect();
+    (TriMesh::new(v, f).unwrap(), perm)
+}
+
+fn accuracy(t: &[u32], gt: &[u32]) -> f64 {
+    t.iter().zip(gt).filter(|(a, b)| a == b).count() as f64 / t.len() as f64
+}
+
+#[test]
+fn identity_map_round_trips_through_both_recoveries() {
+    let m = bumpy_sphere(3, 0.15);
+    let (b, _) = LaplaceBasis::compute(&m, 30, &EigenOptions::default()).unwrap();
+    let id: Vec<u32> = (0..m.n_vertices() as u32).collect();
+    let c = FunctionalMap::from_vertex_map(&b, &b, &id).unwrap();
+    assert!((&c.c12 - Mat::<f64>::identity(30, 30)).norm_max() < 1e-9);
+    assert_eq!(accuracy(&c.to_vertex_map(&b, &b), &id), 1.0);
+    assert_eq!(accuracy(&c.to_vertex_map_obcs(&b, &b), &id), 1.0);
+    // Bad maps are typed errors.
+    assert!(FunctionalMap::from_vertex_map(&b, &b, &id[..10]).is_err());
+    let mut bad = id.clone();
+    bad[5] = 1_000_000;
+    let e = FunctionalMap::from_vertex_map(&b, &b, &bad).unwrap_err();
+    assert!(e.to_string().contains("entry 5"), "{e}");
+}
+
+#[test]
+fn descriptors_are_intrinsic_and_match_their_formulas() {
+    let m = bumpy_sphere(3, 0.15);
+    let (m2, perm) = permuted(&m);
+    let (b1, _) = LaplaceBasis::compute(&m, 40, &EigenOptions::default()).unwrap();
+    let (b2, _) = LaplaceBasis::compute(&m2, 40, &EigenOptions::default()).unwrap();
+    let o = WksOptions::default();
+    let (w1, w2) = (wks(&b1, &o), wks(&b2, &o));
+    let (h1, h2) = (
+        hks(&b1, &HksOptions::default()),
+        hks(&b2, &HksOptions::default()),
+    );
+    let mut err_w = 0.0f64;
+    let mut err_h = 0.0f64;
+    let (nw, nh) = (w1.norm_max(), h1.norm_max());
+    for i in 0..m.n_vertices() {
+        let j = perm[i] as usize;
+        for e in 0..w1.ncols() {
+            err_w = err_w.max((w1[(i, e)] - w2[(j, e)]).abs() / nw);
+        }
+        for t in 0..h1.ncols() {
+            err_h = err_h.max((h1[(i, t)] - h2[(j, t)]).abs() / nh);
+        }
+    }
+    assert!(err_w < 1e-6 && err_h < 1e-6, "{err_w} {err_h}");
+    // Unscaled HKS at the first time against the direct sum.
+    let mut ho = HksOptions::default();
+    ho.scaled = false;
+    let h = hks(&b1, &ho);
+    let area: f64 = b1.mass.iter().sum();
+    let lmax = b1.evals[39] * area;
+    let t = 4.0 * 10f64.ln() / lmax;
+    let direct: f64 = (0..40)
+        .map(|k| (-b1.evals[k] * area * t).exp() * area * b1.evecs[(17, k)].powi(2))
+        .sum();
+    assert!((h[(17, 0)] - direct).abs() < 1e-12 * direct.abs().max(1.0));
+    // WKM of landmark p evaluated at p equals a WKS-like positive value; symmetric in (p, x).
+    let wk = landmark_wkm(&b1, &[3, 100], &o);
+    let ne = o.n_energies;
+    assert_eq!(wk.ncols(), 2 * ne);
+    let wk100 = landmark_wkm(&b1, &[100, 3], &o);
+    for e in 0..ne {
+        assert!((wk[(100, e)] - wk100[(3, e)]).abs() < 1e-12 * nw.max(1.0));
+        assert!((wk[(3, e)] - w1[(3, e)]).abs() < 1e-12 * nw.max(1.0));
+    }
+}
+
+#[test]
+fn descriptor_fmap_with_zoomout_and_icp_recovers_a_permutation() {
+    let m = bumpy_sphere(3, 0.2);
+    let (m2, perm) = permuted(&m);
+    let (b1, _) = LaplaceBasis::compute(&m, 50, &EigenOptions::default()).unwrap();
+    let (b2, _) = LaplaceBasis::compute(&m2, 50, &EigenOptions::default()).unwrap();
+    let lm1 = [0usize, 57, 211, 399, 600];
+    let lm2: Vec<usize> = lm1.iter().map(|&l| perm[l] as usize).collect();
+    let o = WksOptions::default();
+    let stack = |b: &LaplaceBasis, lm: &[usize]| {
+        let a = wks(b, &o);
+        let c = landmark_wkm(b, lm, &o);
+        let n = a.nrows();
+        // Every 5th energy, as in common practice.
+        let cols: Vec<usize> = (0..a.ncols() + c.ncols()).step_by(5).collect();
+        Mat::<f64>::from_fn(n, cols.len(), |i, j| {
+            let cc = cols[j];
+            if cc < a.ncols() {
+                a[(i, cc)]
+            } else {
+                c[(i, cc - a.ncols())]
+            }
+        })
+    };
+    let (f1, f2) = (stack(&b1, &lm1), stack(&b2, &lm2));
+    let (s1, s2) = (b1.truncate(8), b2.truncate(8));
+    let c0 = estimate_from_descriptors(
+        &s1,
+        &s2,
+        f1.as_ref(),
+        f2.as_ref(),
+        &FmapEstimateOptions::default(),
+    )
+    .unwrap();
+    let t0 = c0.to_vertex_map(&s1, &s2);
+    let a0 = accuracy(&t0, &perm);
+    let z = zoomout(&b1, &b2, &c0, &ZoomOutOptions::default()).unwrap();
+    let az = accuracy(&z.vertex_map, &perm);
+    assert_eq!(z.history.len(), 42);
+    assert_eq!(z.map.k1(), 50);
+    let ic = icp(&s1, &s2, &c0, &IcpOptions::default()).unwrap();
+    let ai = accuracy(&ic.vertex_map, &perm);
+    eprintln!("permutation recovery: descriptors {a0:.3}, zoomout {az:.3}, icp {ai:.3}");
+    assert!(a0 > 0.95 && az > 0.95, "zoomout {az} vs initial {a0}");
+    assert!(ai >= a0, "icp {ai} vs initial {a0}");
+    assert!(!ic.history.is_empty());
+}
+
+#[test]
+fn ground_truth_fmap_converts_to_an_accurate_vertex_map_on_a_non_isometric_pair() {
+    let pair = sphere_pair(3, 24, 48);
+    let (b1, _) = LaplaceBasis::compute(&pair.source, 30, &EigenOptions::default()).unwrap();
+    let (b2, _) = LaplaceBasis::compute(&pair.target, 30, &EigenOptions::default()).unwrap();
+    let c = FunctionalMap::from_precise_map(&b1, &b2, &pair.ground_truth, &pair.target).unwrap();
+    let gt = pair.ground_truth.images(&pair.target);
+    let err = |t: &[u32]| -> f64 {
+        t.iter()
+            .zip(&gt)
+            .map(|(&j, g)| {
+                let p = pair.target.vertices()[j as usize];
+                ((p[0] - g[0]).powi(2) + (p[1] - g[1]).powi(2) + (p[2] - g[2]).powi(2)).sqrt()
+            })
+            .sum::<f64>()
+            / t.len() as f64
+    };
+    let e_adj = err(&c.to_vertex_map(&b1, &b2));
+    let e_obcs = err(&c.to_vertex_map_obcs(&b1, &b2));
+    eprintln!("mean error: eq. 2.4 {e_adj:.4}, OBCS12 eq. 2.6 {e_obcs:.4}");
+    // The target spans about 3 × 2 × 1.5; a constant map would be off by ~1.
+    assert!(e_adj < 0.1, "eq. 2.4 recovery error {e_adj}");
+    assert!(
+        e_adj <= e_obcs,
+        "eq. 2.4 ({e_adj}) should beat OBCS12 ({e_obcs}) on a non-isometric pair"
+    );
+}
+
+#[test]
+fn zoomout_reduces_the_error_of_a_descriptor_map_on_a_non_isometric_pair() {
+    // Source: icosphere; target: the same sphere under an asymmetric non-isometric deformation
+    // (ellipsoidal stretch and two bulges), vertices renumbered. Ground truth i -> perm[i].
+    let src = noniso_mesh::fixtures::icosphere(3);
+    let bump = |x: [f64; 3], q: [f64; 3], a: f64, w: f64| {
+        let d2 = (x[0] - q[0]).powi(2) + (x[1] - q[1]).powi(2) + (x[2] - q[2]).powi(2);
+        1.0 + a * (-d2 / w).exp()
+    };
+    let deformed = src
+        .map_vertices(|x| {
+            let r = bump(x, [0.0, 0.6, 0.8], 0.2, 0.5) * bump(x, [0.7, -0.3, 0.6], 0.2, 0.3);
+            [1.2 * x[0] * r, x[1] * r, 0.9 * x[2] * r]
+        })
+        .unwrap();
+    let (tgt, perm) = permuted(&deformed);
+    let (b1, _) = LaplaceBasis::compute(&src, 40, &EigenOptions::default()).unwrap();
+    let (b2, _) = LaplaceBasis::compute(&tgt, 40, &EigenOptions::default()).unwrap();
+    let lm1: Vec<usize> = (0..12).map(|i| i * 53 + 5).collect();
+    let lm2: Vec<usize> = lm1.iter().map(|&l| perm[l] as usize).collect();
+    let o = WksOptions::default();
+    let stack = |b: &LaplaceBasis, lm: &[usize]| {
+        let a = wks(b, &o);
+        let c = landmark_wkm(b, lm, &o);
+        let cols: Vec<usize> = (0..a.ncols() + c.ncols()).step_by(5).collect();
+        Mat::<f64>::from_fn(a.nrows(), cols.len(), |i, j| {
+            let cc = cols[j];
+            if cc < a.ncols() {
+                a[(i, cc)]
+            } else {
+                c[(i, cc - a.ncols())]
+            }
+        })
+    };
+    let (f1, f2) = (stack(&b1, &lm1), stack(&b2, &lm2));
+    let (s1, s2) = (b1.truncate(10), b2.truncate(10));
+    let c0 = estimate_from_descriptors(
+        &s1,
+        &s2,
+        f1.as_ref(),
+        f2.as_ref(),
+        &FmapEstimateOptions::default(),
+    )
+    .unwrap();
+    let err = |t: &[u32]| -> f64 {
+        t.iter()
+            .enumerate()
+            .map(|(i, &j)| {
+                let p = tgt.vertices()[j as usize];
+                let g = tgt.vertices()[perm[i] as usize];
+                ((p[0] - g[0]).powi(2) + (p[1] - g[1]).powi(2) + (p[2] - g[2]).powi(2)).sqrt()
+            })
+            .sum::<f64>()
+            / t.len() as f64
+    };
+    let e0 = err(&c0.to_vertex_map(&s1, &s2));
+    let cgt = FunctionalMap::from_vertex_map(&s1, &s2, &perm).unwrap();
+    let egt = err(&cgt.to_vertex_map(&s1, &s2));
+    let z = zoomout(&b1, &b2, &c0, &ZoomOutOptions::default()).unwrap();
+    let ez = err(&z.vertex_map);
+    let ic = icp(&s1, &s2, &c0, &IcpOptions::default()).unwrap();
+    let ei = err(&ic.vertex_map);
+    eprintln!(
+        "non-isometric pair mean error: ground-truth C (k=10) {egt:.4}, descriptors {e0:.4}, zoomout {ez:.4}, icp {ei:.4}"
+    );
+    assert!(
+        e0 < 3.0 * egt,
+        "descriptor map error {e0} vs ground-truth C {egt}"
+    );
+    assert!(ez < 0.8 * e0, "zoomout {ez} vs initial {e0}");
+    assert_eq!(z.history.last().unwrap().k1, 40);
+}
