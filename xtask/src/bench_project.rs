@@ -91,7 +91,7 @@ struct Row {
     exhaustive_n: usize,
     exhaustive_agree: bool,
     pyfm_s: Option<f64>,
-    pyfm_agree: Option<(usize, usize, f64)>,
+    pyfm_agree: Option<(usize, usize, f64, usize)>,
     examined_mean: f64,
     examined_max: usize,
     fraction: f64,
@@ -118,6 +118,7 @@ fn run_case(
     reps: usize,
     n_exh: usize,
     pyfm: bool,
+    pyfm_limit: usize,
 ) -> Result<Row, String> {
     let emb = embedding(k, target.total_area(), 0x5EED ^ k as u64);
     let coords = embed(target.vertices(), &emb);
@@ -165,13 +166,22 @@ fn run_case(
         w("verts.npy", &[nv_, k], &coords)?;
         w("faces.npy", &[target.n_faces(), 3], &faces_f)?;
         w("queries.npy", &[n_q, k], &queries)?;
+        let n_py = pyfm_limit.min(n_q);
         let out = run_script(
             "bench_project.py",
-            &[dir.display().to_string(), "--batch".into(), "500".into()],
+            &[
+                dir.display().to_string(),
+                "--batch".into(),
+                "500".into(),
+                "--limit".into(),
+                n_py.to_string(),
+            ],
         )?;
         let v: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap_or(""))
             .map_err(|e| format!("bench_project.py output {out:?}: {e}"))?;
-        pyfm_s = v["time_s"].as_f64();
+        // Extrapolated linearly when pyFM ran on a prefix of the queries (its cost is a
+        // per-query Python loop).
+        pyfm_s = v["time_s"].as_f64().map(|t| t * n_q as f64 / n_py as f64);
         let r = |name: &str| {
             noniso_mesh::io::npy::read_npy(dir.join(name))
                 .map(|a| a.data)
@@ -189,7 +199,7 @@ fn run_case(
         let worst = (0..n_q)
             .map(|i| (pd[i].sqrt() - res.sq_dist[i].sqrt()).max(0.0))
             .fold(0.0, f64::max);
-        pyfm_agree = Some((same, not_worse, worst));
+        pyfm_agree = Some((same, not_worse, worst, n_py));
     }
     Ok(Row {
         case: case.into(),
@@ -283,7 +293,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut rows = Vec::new();
     for (name, target, q, k) in &cases {
         eprintln!("  {name}, k = {k} ...");
-        let r = run_case(name, target, q, *k, reps, n_exh, pyfm)?;
+        // pyFM's per-query loop over ~55k faces at k = 120 takes minutes: time it on a prefix.
+        let limit = if target.n_faces() > 20_000 && *k > 60 {
+            1000
+        } else {
+            5000
+        };
+        let r = run_case(name, target, q, *k, reps, n_exh, pyfm, limit)?;
         eprintln!(
             "    precise {:.4} s ({}), nearest vertex {:.4} s, exhaustive ~{:.2} s, pyFM {}",
             r.precise_s,
@@ -300,14 +316,21 @@ pub fn run(args: &[String]) -> Result<(), String> {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let (py, ratio, agree) = match (r.pyfm_s, r.pyfm_agree) {
-            (Some(t), Some((same, not_worse, worst))) => (
-                format!("{t:.2}"),
+            (Some(t), Some((same, not_worse, worst, n_py))) => (
+                format!(
+                    "{t:.2}{}",
+                    if n_py < 5000 {
+                        format!(" (from {n_py} queries)")
+                    } else {
+                        String::new()
+                    }
+                ),
                 format!("{:.0}x", t / r.precise_s),
                 format!(
-                    "{:.2}% (ours never farther: {}/{}; max pyFM excess distance {:.1e})",
-                    100.0 * same as f64 / 5000.0,
+                    "{:.2}% (ours not farther: {}/{}; max pyFM excess distance {:.1e})",
+                    100.0 * same as f64 / n_py as f64,
                     not_worse,
-                    5000,
+                    n_py,
                     worst
                 ),
             ),

@@ -4,6 +4,7 @@
 mod basis;
 mod common;
 mod dnd;
+mod eval;
 mod info;
 mod util;
 
@@ -29,6 +30,10 @@ enum Command {
     Convert(dnd::ConvertArgs),
     /// DND: deblur a functional map or denoise a pointwise map (thesis ch. 2).
     Dnd(dnd::DndArgs),
+    /// Geodesic error, conformal/area distortion, coverage and reversibility of a map.
+    Eval(eval::EvalArgs),
+    /// Texture-transfer picture: target | source with the texture pulled back through the map.
+    Render(eval::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +43,8 @@ fn main() -> ExitCode {
         Command::Basis(a) => basis::run(a),
         Command::Convert(a) => dnd::run_convert(a),
         Command::Dnd(a) => dnd::run_dnd(a),
+        Command::Eval(a) => eval::run_eval(a),
+        Command::Render(a) => eval::run_render(a),
     };
     match res {
         Ok(code) => code,

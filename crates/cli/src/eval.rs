@@ -1,0 +1,205 @@
+//! `noniso eval` (geodesic error, distortions, coverage, reversibility of a map) and
+//! `noniso render` (texture-transfer picture, §4.5.1).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use noniso_eval::{EvalInputs, EvalOptions, GroundTruth, MapPoints, evaluate, read_vts};
+use noniso_mesh::io::maps;
+use noniso_viz::{Checkerboard, Frame, RenderOptions, View, texture_transfer_image};
+use serde_json::json;
+
+use crate::common::MeshFlags;
+use crate::util::{CliError, print_json};
+
+/// Arguments of `noniso eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// Source mesh M1.
+    pub src: PathBuf,
+    /// Target mesh M2.
+    pub tgt: PathBuf,
+    /// The map M1 → M2 (vertex map or precise map file).
+    #[arg(long)]
+    pub map: PathBuf,
+    /// The vertex map is 1-based (published .map files except BIM's).
+    #[arg(long)]
+    pub one_based: bool,
+    /// Sparse ground truth on the source (.vts, 1-based).
+    #[arg(long, requires = "gt_tgt", conflicts_with = "gt")]
+    pub gt_src: Option<PathBuf>,
+    /// Sparse ground truth on the target (.vts, 1-based): T(gt_src[i]) = gt_tgt[i].
+    #[arg(long, requires = "gt_src")]
+    pub gt_tgt: Option<PathBuf>,
+    /// Mirrored ground truth on the target (.sym.vts) for the symmetry-aware error.
+    #[arg(long, requires = "gt_tgt")]
+    pub gt_sym: Option<PathBuf>,
+    /// Dense ground truth: a vertex map M1 → M2 (0-based unless --gt-one-based).
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// The dense ground truth file is 1-based.
+    #[arg(long)]
+    pub gt_one_based: bool,
+    /// The reverse map M2 → M1, for reversibility.
+    #[arg(long)]
+    pub reverse: Option<PathBuf>,
+    /// Print the full JSON report (with curves).
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub mesh_flags: MeshFlags,
+}
+
+fn load_raw(path: &PathBuf, flags: &MeshFlags) -> Result<noniso_mesh::TriMesh, CliError> {
+    let opts = if flags.repair {
+        noniso_mesh::MeshOptions::repairing()
+    } else {
+        noniso_mesh::MeshOptions::default()
+    };
+    Ok(noniso_mesh::io::read_mesh_with(path, &opts)?.0)
+}
+
+pub fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
+    let t0 = Instant::now();
+    // Meshes in their own units: the geodesic error is normalized by √area, distortions are
+    // scale-invariant.
+    let src = load_raw(&a.src, &a.mesh_flags)?;
+    let tgt = load_raw(&a.tgt, &a.mesh_flags)?;
+    let map = maps::read_map(&a.map, &src, &tgt, a.one_based)?;
+    let points = MapPoints::from_precise(&map.to_precise(&tgt));
+    let gt = match (&a.gt_src, &a.gt_tgt, &a.gt) {
+        (Some(s), Some(t), None) => {
+            let g = GroundTruth::sparse(
+                read_vts(s, Some(src.n_vertices()))?,
+                read_vts(t, Some(tgt.n_vertices()))?,
+            )?;
+            Some(match &a.gt_sym {
+                Some(y) => g.with_symmetric(read_vts(y, Some(tgt.n_vertices()))?)?,
+                None => g,
+            })
+        }
+        (None, None, Some(g)) => {
+            let m = maps::read_map(g, &src, &tgt, a.gt_one_based)?;
+            let v = match m {
+                maps::MapFile::Vertex(v) => v,
+                maps::MapFile::Precise(p) => p.to_vertex_map(&tgt),
+            };
+            Some(GroundTruth::dense(&v))
+        }
+        (None, None, None) => None,
+        _ => {
+            return Err(
+                "give either --gt-src and --gt-tgt (sparse .vts) or --gt MAP (dense)".into(),
+            );
+        }
+    };
+    let reverse = match &a.reverse {
+        Some(r) => Some(MapPoints::from_precise(
+            &maps::read_map(r, &tgt, &src, a.one_based)?.to_precise(&src),
+        )),
+        None => None,
+    };
+    let inputs = EvalInputs {
+        ground_truth: gt.as_ref(),
+        reverse: reverse.as_ref(),
+        ..Default::default()
+    };
+    let report = evaluate(&src, &tgt, &points, &inputs, &EvalOptions::default())?;
+    let mut out = serde_json::to_value(&report)?;
+    out["map"] = json!(a.map.display().to_string());
+    out["map_kind"] = json!(match map {
+        maps::MapFile::Vertex(_) => "vertex",
+        maps::MapFile::Precise(_) => "precise",
+    });
+    out["timings"] = json!({"total_s": t0.elapsed().as_secs_f64()});
+    if a.json {
+        print_json(&out);
+    } else {
+        println!(
+            "{} -> {} with {}",
+            a.src.display(),
+            a.tgt.display(),
+            a.map.display()
+        );
+        if let Some(g) = &report.geodesic_error {
+            print!("  geodesic error (÷√area): mean {:.4}", g.mean);
+            if let Some(s) = g.sym_mean {
+                print!(", symmetry-aware {s:.4}");
+            }
+            println!(" over {} rows ({} unmatched)", g.n_rows, g.n_unmatched);
+        }
+        println!(
+            "  conformal distortion: mean {:.4}, median {:.4}",
+            report.conformal_distortion.mean, report.conformal_distortion.median
+        );
+        println!("  area distortion: mean {:.4}", report.area_distortion.mean);
+        println!("  coverage {:.4}", report.coverage);
+        if let Some(r) = &report.reversibility {
+            println!("  reversibility: {r:?}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Arguments of `noniso render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Source mesh M1.
+    pub src: PathBuf,
+    /// Target mesh M2 (textured by planar projection).
+    pub tgt: PathBuf,
+    /// The map M1 → M2 that pulls the texture back.
+    #[arg(long)]
+    pub map: PathBuf,
+    /// The vertex map is 1-based.
+    #[arg(long)]
+    pub one_based: bool,
+    /// Output PNG (target | source side by side).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Width and height of each half, pixels.
+    #[arg(long, default_value_t = 600)]
+    pub size: u32,
+    /// Treat +z as up (TOSCA, FAUST) instead of +y.
+    #[arg(long)]
+    pub z_up: bool,
+    /// Camera yaw in degrees (0 = front).
+    #[arg(long, default_value_t = 0.0)]
+    pub yaw: f64,
+    /// Checker squares per texture unit.
+    #[arg(long)]
+    pub checker: Option<f64>,
+    #[command(flatten)]
+    pub mesh_flags: MeshFlags,
+}
+
+pub fn run_render(a: RenderArgs) -> Result<ExitCode, CliError> {
+    let src = load_raw(&a.src, &a.mesh_flags)?;
+    let tgt = load_raw(&a.tgt, &a.mesh_flags)?;
+    let map = maps::read_map(&a.map, &src, &tgt, a.one_based)?.to_precise(&tgt);
+    let mut opts = RenderOptions::new(
+        a.size,
+        a.size,
+        View::Custom {
+            yaw: a.yaw,
+            pitch: 0.0,
+        },
+    );
+    if a.z_up {
+        opts.frame = Frame::z_up();
+    }
+    let mut tex = Checkerboard::default();
+    if let Some(c) = a.checker {
+        tex.squares = c;
+    }
+    let img = texture_transfer_image(&map, &src, &tgt, &tex, &opts)?;
+    img.write_png(&a.output)?;
+    println!(
+        "wrote {} ({}×{})",
+        a.output.display(),
+        img.width,
+        img.height
+    );
+    Ok(ExitCode::SUCCESS)
+}
