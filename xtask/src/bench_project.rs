@@ -190,13 +190,13 @@ fn run_case(
         let pf = r("pyfm_faces.npy")?;
         let pd = r("pyfm_sqdist.npy")?;
         // Same face, and how much worse pyFM's distance is where it differs.
-        let same = (0..n_q)
+        let same = (0..n_py)
             .filter(|&i| pf[i] as u32 == res.points[i].face)
             .count();
-        let not_worse = (0..n_q)
+        let not_worse = (0..n_py)
             .filter(|&i| res.sq_dist[i] <= pd[i] * (1.0 + 1e-9) + 1e-15)
             .count();
-        let worst = (0..n_q)
+        let worst = (0..n_py)
             .map(|i| (pd[i].sqrt() - res.sq_dist[i].sqrt()).max(0.0))
             .fold(0.0, f64::max);
         pyfm_agree = Some((same, not_worse, worst, n_py));
@@ -311,9 +311,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         rows.push(r);
     }
     println!(
-        "| case | k | faces | setup (s) | precise (s) | nearest vertex (s) | precise / NV | exhaustive (s) | exhaustive / precise | pyFM (s) | pyFM / precise | faces examined mean (max) | fraction of faces | same face as pyFM |"
+        "| case | k | faces | setup (s) | precise (s), method | nearest vertex (s), method | precise / NV | exhaustive (s) | exhaustive / precise | pyFM (s) | pyFM / precise | faces solved per query: mean (max), % of faces; of which in R^k | same face as pyFM |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let (py, ratio, agree) = match (r.pyfm_s, r.pyfm_agree) {
             (Some(t), Some((same, not_worse, worst, n_py))) => (

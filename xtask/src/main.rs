@@ -1,9 +1,12 @@
 //! `cargo xtask`: data checks, the integration suite, benchmarks and reproductions.
 
 mod bench_dnd;
+mod bench_gw;
 mod bench_mesh;
 mod data;
 mod pyenv;
+mod repro;
+mod repro_dnd;
 mod suite;
 
 use std::process::ExitCode;
@@ -14,8 +17,11 @@ commands:
   ci                 what .ci/run does: fmt check, clippy, tests, quick real-data checks
   fixtures           regenerate fixtures/ from the generators in noniso-mesh
   data check         load and validate every mesh under the data directory, print a table
+  repro <id>         reproduce a figure/table of the thesis into docs/ (baselines, fig2.2, fig2.3,
+                     fig2.5, fig2.9, fig2.11, sec2.3.2, heads)
   suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
   bench dnd          DND deblurring vs pyFM's precise conversion on a tosca_noniso pair
+  bench gw           entropic GW vs POT (objective agreement and time)
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
 
 data directory: $NONISO_DATA, default ../shared/data (relative to the workspace root)";
@@ -33,7 +39,9 @@ fn main() -> ExitCode {
         ["ci"] => ci(),
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
         ["bench", "dnd", rest @ ..] => bench_dnd::run(rest),
+        ["bench", "gw", rest @ ..] => bench_gw::run(&owned(rest)),
         ["suite", rest @ ..] => suite::run(rest),
+        ["repro", rest @ ..] => repro::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {
             println!("{USAGE}");
             Ok(())
@@ -78,4 +86,8 @@ fn ci() -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+fn owned(args: &[&str]) -> Vec<String> {
+    args.iter().map(|s| s.to_string()).collect()
 }

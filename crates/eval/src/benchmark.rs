@@ -63,6 +63,31 @@ pub fn benchmark_published_maps(
     let paths = DatasetPaths::new(root, dataset);
     let pairs = read_test_pairs(paths.test_pairs())?;
     let n = max_pairs.unwrap_or(pairs.len()).min(pairs.len());
+    benchmark_pairs(root, dataset, &pairs[..n], None, opts)
+}
+
+/// Evaluates the published maps of the given pairs (all methods, or only `methods`), sharing
+/// one set of FMM distance fields per pair across methods. `progress` is called after each
+/// pair with (pairs done, pairs total).
+pub fn benchmark_pairs(
+    root: &Path,
+    dataset: Dataset,
+    pairs: &[(String, String)],
+    methods: Option<&[&str]>,
+    opts: &EvalOptions,
+) -> Result<Vec<MethodSummary>> {
+    benchmark_pairs_with_progress(root, dataset, pairs, methods, opts, &mut |_, _| {})
+}
+
+/// [`benchmark_pairs`] with a progress callback (pairs done, pairs total).
+pub fn benchmark_pairs_with_progress(
+    root: &Path,
+    dataset: Dataset,
+    pairs: &[(String, String)],
+    methods: Option<&[&str]>,
+    opts: &EvalOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<MethodSummary>> {
     struct Acc {
         rows: Vec<f64>,
         sym: Vec<f64>,
@@ -76,11 +101,14 @@ pub fn benchmark_published_maps(
         pairs: usize,
     }
     let mut acc: std::collections::BTreeMap<String, Acc> = Default::default();
-    for (a, b) in &pairs[..n] {
+    for (done, (a, b)) in pairs.iter().enumerate() {
         let pair = Pair::load(root, dataset, a, b)?;
         let seg = pair.segmentations(false)?;
         let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
         for method in pair.map_methods() {
+            if methods.is_some_and(|m| !m.contains(&method.as_str())) {
+                continue;
+            }
             let map = pair.load_map(&method)?;
             let inputs = EvalInputs {
                 ground_truth: Some(&pair.ground_truth),
@@ -117,6 +145,7 @@ pub fn benchmark_published_maps(
             e.unmatched += r.info.n_unmatched;
             e.pairs += 1;
         }
+        progress(done + 1, pairs.len());
     }
     let th = opts.geodesic.thresholds();
     Ok(acc

@@ -22,7 +22,8 @@ pub mod readers;
 pub mod report;
 
 pub use benchmark::{
-    MethodSummary, PooledError, benchmark_published_maps, methods_table, summary_series,
+    MethodSummary, PooledError, benchmark_pairs, benchmark_pairs_with_progress,
+    benchmark_published_maps, methods_table, summary_series,
 };
 pub use curve::{Curve, linspace};
 pub use dataset::{Dataset, DatasetCheck, DatasetPaths, Pair, check_dataset, data_root};

@@ -94,6 +94,8 @@ const BOTTOM: f64 = 52.0;
 struct Frame {
     x0: f64,
     x1: f64,
+    y0: f64,
+    y1: f64,
     px0: f64,
     px1: f64,
     py0: f64,
@@ -101,7 +103,8 @@ struct Frame {
 }
 
 impl Frame {
-    fn new(series: &[Series], w: u32, h: u32) -> Self {
+    /// Fractions (`percent`) are plotted on [0, 1]; other values on [min(0, data), 1.05·max].
+    fn new(series: &[Series], w: u32, h: u32, percent: bool) -> Self {
         let mut x0 = f64::INFINITY;
         let mut x1 = f64::NEG_INFINITY;
         for s in series {
@@ -113,9 +116,19 @@ impl Frame {
         if x1.partial_cmp(&x0) != Some(std::cmp::Ordering::Greater) {
             (x0, x1) = (0.0, 1.0);
         }
+        let (mut y0, mut y1) = (0.0, 1.0);
+        if !percent {
+            let vals = series.iter().flat_map(|s| s.curve.fractions.iter()).filter(|v| v.is_finite());
+            let (lo, hi) = vals.fold((0.0f64, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            if hi > lo {
+                (y0, y1) = (lo, lo + 1.05 * (hi - lo));
+            }
+        }
         Self {
             x0,
             x1,
+            y0,
+            y1,
             px0: LEFT,
             px1: (w as f64 - RIGHT).max(LEFT + 10.0),
             py0: (h as f64 - BOTTOM).max(TOP + 10.0),
@@ -126,7 +139,8 @@ impl Frame {
         self.px0 + (v - self.x0) / (self.x1 - self.x0) * (self.px1 - self.px0)
     }
     fn y(&self, f: f64) -> f64 {
-        self.py0 + f.clamp(0.0, 1.0) * (self.py1 - self.py0)
+        let t = ((f - self.y0) / (self.y1 - self.y0)).clamp(0.0, 1.0);
+        self.py0 + t * (self.py1 - self.py0)
     }
 }
 
@@ -151,7 +165,7 @@ fn tick_label(v: f64) -> String {
 /// to 1 (or 0–100 %), 5 ticks per axis, grid, one polyline per series and a legend.
 pub fn curves_svg(series: &[Series], opts: &PlotOptions) -> String {
     let (w, h) = (opts.width, opts.height);
-    let fr = Frame::new(series, w, h);
+    let fr = Frame::new(series, w, h, opts.percent);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -161,7 +175,8 @@ pub fn curves_svg(series: &[Series], opts: &PlotOptions) -> String {
     for k in 0..=5 {
         let t = k as f64 / 5.0;
         let xv = fr.x0 + t * (fr.x1 - fr.x0);
-        let (px, py) = (fr.x(xv), fr.y(t));
+        let yv = fr.y0 + t * (fr.y1 - fr.y0);
+        let (px, py) = (fr.x(xv), fr.y(yv));
         let _ = writeln!(
             s,
             r##"<line x1="{px:.2}" y1="{:.2}" x2="{px:.2}" y2="{:.2}" stroke="#dddddd"/>"##,
@@ -181,7 +196,7 @@ pub fn curves_svg(series: &[Series], opts: &PlotOptions) -> String {
         let yl = if opts.percent {
             tick_label(100.0 * t)
         } else {
-            tick_label(t)
+            tick_label(yv)
         };
         let _ = writeln!(
             s,
@@ -290,7 +305,7 @@ impl Canvas {
 /// legend swatches in the series colours ([`PALETTE`]).
 pub fn curves_png(series: &[Series], opts: &PlotOptions) -> Result<Vec<u8>> {
     let (w, h) = (opts.width as usize, opts.height as usize);
-    let fr = Frame::new(series, opts.width, opts.height);
+    let fr = Frame::new(series, opts.width, opts.height, opts.percent);
     let mut cv = Canvas {
         w,
         h,
@@ -299,7 +314,7 @@ pub fn curves_png(series: &[Series], opts: &PlotOptions) -> Result<Vec<u8>> {
     for k in 0..=5 {
         let t = k as f64 / 5.0;
         let px = fr.x(fr.x0 + t * (fr.x1 - fr.x0));
-        let py = fr.y(t);
+        let py = fr.y(fr.y0 + t * (fr.y1 - fr.y0));
         cv.line((px, fr.py0), (px, fr.py1), 0, [221; 3]);
         cv.line((fr.px0, py), (fr.px1, py), 0, [221; 3]);
     }

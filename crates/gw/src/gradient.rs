@@ -4,20 +4,20 @@
 //!
 //! # Sinkhorn step (C.1–C.17), rescaled
 //! Differentiating (C.1)–(C.4) with the relative variations a = dv ⊘ v, b = dw ⊘ w and the
-//! relative kernel variation dZ = dK ⊘ K gives dΓ = [a]Γ + Γ ⊙ dZ + Γ[b] with
+//! relative kernel variation dZ = dK ⊘ K gives dΓ = \[a\]Γ + Γ ⊙ dZ + Γ\[b\] with
 //! `M (a; b) = −((Γ⊙dZ)μ; (Γ⊙dZ)ᵀμ0)`, `M = [[I, Γ[μ]], [Γᵀ[μ0], I]]`. This is the bordered
 //! system (C.9)/(C.12) multiplied by diag(v, w): it never forms v, w or K (which over/underflow
 //! for small α) and only uses Γ. Its null space (1; −1) is the gauge that the border row (C.8)
 //! removes; the adjoint is gauge-independent. The adjoint solve Mᵀ(p; q) = (r; c) with
 //! r = (∇_Γ L ⊙ Γ)1, c = (∇_Γ L ⊙ Γ)ᵀ1 is reduced to its Schur complement on the smaller side,
-//! the symmetric positive semi-definite `I − HᵀH` (H = [μ0]^½ Γ [μ]^½, null vector √μ), made
+//! the symmetric positive semi-definite `I − HᵀH` (H = \[μ0\]^½ Γ \[μ\]^½, null vector √μ), made
 //! definite by adding the projector on √μ and factored by dense Cholesky. Then
 //! ∇_Z L = Γ ⊙ (∇_Γ L − p μᵀ − μ0 qᵀ), equivalent to (C.17) with ∇_K L = ∇_Z L ⊘ K.
 //!
 //! # Exponential step (C.18–C.24)
-//! Z^i = (η/α) D0[μ0]Γ^{i−1}[μ]Dᵀ + (1 − η) ln Γ^{i−1} gives
-//! ∇_{Γ^{i−1}} L = (η/α)[μ0] D0ᵀ ∇_Z D [μ] + (1 − η) ∇_Z ⊘ Γ^{i−1} and
-//! ∇_{D0} L += (η/α) ∇_Z D [μ] Γ^{i−1 ᵀ} [μ0] (the D0 analogue of C.24).
+//! Z^i = (η/α) D0\[μ0\]Γ^{i−1}\[μ\]Dᵀ + (1 − η) ln Γ^{i−1} gives
+//! ∇_{Γ^{i−1}} L = (η/α)\[μ0\] D0ᵀ ∇_Z D \[μ\] + (1 − η) ∇_Z ⊘ Γ^{i−1} and
+//! ∇_{D0} L += (η/α) ∇_Z D \[μ\] Γ^{i−1 ᵀ} \[μ0\] (the D0 analogue of C.24).
 //!
 //! Cost per outer iteration: four dense GEMMs of size ~n0·n·max(n0, n) and one Cholesky of size
 //! min(n0, n); memory O(n0·n) besides the tape.

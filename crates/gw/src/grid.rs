@@ -27,7 +27,7 @@ impl Default for GridOptions {
 
 /// Distorted grid points. Point `i = row · side + col` (row-major image layout, the layout of
 /// the images f0 reshaped to side × side) has initial coordinates x = col/(side−1),
-/// y = row/(side−1) in [0, 1]² and is moved to (x (1 + (α_x − 1) y), y (1 + (α_y − 1) x)).
+/// y = row/(side−1) in \[0, 1\]² and is moved to (x (1 + (α_x − 1) y), y (1 + (α_y − 1) x)).
 pub fn distorted_grid_points(o: &GridOptions) -> Vec<[f64; 2]> {
     let s = o.side.max(1);
     let h = if s > 1 { 1.0 / (s - 1) as f64 } else { 0.0 };

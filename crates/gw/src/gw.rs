@@ -2,9 +2,9 @@
 //! §5.2.2 and Alg. C.1), with an optional tape for the implicit gradient of App. C.
 //!
 //! # Iteration
-//! For i = 1..I: Z^i = (η/α) D0 [μ0] Γ^{i-1} [μ] Dᵀ + (1 − η) ln Γ^{i-1},
+//! For i = 1..I: Z^i = (η/α) D0 \[μ0\] Γ^{i-1} \[μ\] Dᵀ + (1 − η) ln Γ^{i-1},
 //! Γ^i = Sinkhorn-Projection(exp Z^i; μ0, μ) (Alg. C.1). Γ is the `n0 × n` density of the
-//! coupling π = [μ0]Γ[μ] (see [`crate::sinkhorn`]). Both GEMMs run on faer (parallel); the
+//! coupling π = \[μ0\]Γ\[μ\] (see [`crate::sinkhorn`]). Both GEMMs run on faer (parallel); the
 //! working memory is a handful of `n0 × n` buffers.
 //!
 //! # Objective and relation to POT
@@ -34,7 +34,7 @@ pub struct GwOptions {
     /// Entropic regularization α of Alg. C.1; 0.005 with max-normalized distances (§5.2.2).
     pub alpha: f64,
     /// Step η ∈ (0, 1] of Alg. C.1 (Solomon et al. 2016); 1 gives the fixed-point iteration
-    /// Γ ← Proj(exp(D0[μ0]Γ[μ]Dᵀ/α)). Default 1.
+    /// Γ ← Proj(exp(D0\[μ0\]Γ\[μ\]Dᵀ/α)). Default 1.
     pub eta: f64,
     /// Number of outer iterations I (§5.2.2: 50 for an initial map, then 5 warm-started ones).
     /// Default 50.
@@ -172,7 +172,7 @@ pub struct GwResult {
     pub log_v: Vec<f64>,
     /// ln w of the last projection.
     pub log_w: Vec<f64>,
-    /// Σ (D0_ij − D_kl)² π_ik π_jl with π = [μ0]Γ[μ] (POT's `gw_dist`).
+    /// Σ (D0_ij − D_kl)² π_ik π_jl with π = \[μ0\]Γ\[μ\] (POT's `gw_dist`).
     pub gw_loss: f64,
     /// H(Γ) = −Σ Γ_ik ln Γ_ik μ0_i μ_k (§5.2.2).
     pub entropy: f64,
@@ -181,7 +181,7 @@ pub struct GwResult {
 }
 
 impl GwResult {
-    /// The coupling π = [μ0] Γ [μ] (POT's `T`).
+    /// The coupling π = \[μ0\] Γ \[μ\] (POT's `T`).
     pub fn coupling(&self, mu0: &[f64], mu: &[f64]) -> Mat<f64> {
         Mat::from_fn(self.gamma.nrows(), self.gamma.ncols(), |i, k| {
             mu0[i] * self.gamma[(i, k)] * mu[k]
@@ -433,7 +433,7 @@ fn run(
     Ok((result, tape))
 }
 
-/// a[:, j] * s[j].
+/// a\[:, j\] * s\[j\].
 pub(crate) fn scale_cols(a: &ColMat, s: &[f64]) -> ColMat {
     let mut b = a.clone();
     b.par_cols_mut().enumerate().for_each(|(j, col)| {
@@ -442,7 +442,7 @@ pub(crate) fn scale_cols(a: &ColMat, s: &[f64]) -> ColMat {
     b
 }
 
-/// a[i, :] * s[i].
+/// a\[i, :\] * s\[i\].
 pub(crate) fn scale_rows(a: &ColMat, s: &[f64]) -> ColMat {
     let mut b = a.clone();
     b.par_cols_mut().for_each(|col| {

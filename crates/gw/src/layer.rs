@@ -1,5 +1,5 @@
 //! The metric alignment layer (thesis §5.2, Fig. 5.5): maps k per-point features f of a shape
-//! (distances D, measure μ) to a k-channel image f0 = Γ[μ]f on the canonical grid Σ0 with a
+//! (distances D, measure μ) to a k-channel image f0 = Γ\[μ\]f on the canonical grid Σ0 with a
 //! learnable metric D0, and back-propagates dL/df0 to dL/dD0 (App. C).
 //!
 //! Schedule of §5.2.2: an initial map with 50 GW iterations, then I = 5 iterations warm-started
@@ -63,7 +63,7 @@ pub struct WarmState {
 /// Output of [`MetricAlignmentLayer::forward`].
 #[derive(Debug, Clone)]
 pub struct LayerOutput {
-    /// f0 = Γ[μ]f (n0 × k); channel c as an image: pixel (row, col) = `images[(row·side + col, c)]`.
+    /// f0 = Γ\[μ\]f (n0 × k); channel c as an image: pixel (row, col) = `images[(row·side + col, c)]`.
     pub images: Mat<f64>,
     /// The new warm state (Γ of this pass).
     pub state: WarmState,
@@ -145,7 +145,7 @@ impl MetricAlignmentLayer {
             log_w: r.log_w,
         })
     }
-    /// One differentiable pass: `options.warm` GW iterations from `state`, images f0 = Γ[μ]f.
+    /// One differentiable pass: `options.warm` GW iterations from `state`, images f0 = Γ\[μ\]f.
     ///
     /// # Errors
     /// Invalid shapes / measures, or a `state` of the wrong size.
@@ -180,7 +180,7 @@ impl MetricAlignmentLayer {
             fm,
         })
     }
-    /// dL/dD0 from dL/df0 (n0 × k): dL/dΓ = (dL/df0)([μ]f)ᵀ, then App. C.
+    /// dL/dD0 from dL/df0 (n0 × k): dL/dΓ = (dL/df0)(\[μ\]f)ᵀ, then App. C.
     ///
     /// # Errors
     /// [`GwError::Shape`] if `d_images` is not n0 × k; errors of [`GwTape::backward`].

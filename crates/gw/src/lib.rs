@@ -8,7 +8,7 @@
 //!
 //! ## Conventions
 //! * A fuzzy map Γ is `n0 × n` (target grid × source shape) and is a *density* w.r.t. μ0 ⊗ μ:
-//!   `Γ μ = 1`, `Γᵀ μ0 = 1` (§5.2.2). POT's coupling is π = [μ0] Γ [μ] ([`GwResult::coupling`]).
+//!   `Γ μ = 1`, `Γᵀ μ0 = 1` (§5.2.2). POT's coupling is π = \[μ0\] Γ \[μ\] ([`GwResult::coupling`]).
 //! * Σμ0 = Σμ is required (both 1 in the pipeline); distances are max-normalized.
 //! * α is the α of Alg. C.1; the η = 1 iteration equals POT's
 //!   `entropic_gromov_wasserstein(..., loss_fun="square_loss", epsilon=4α, solver="PGD")`.

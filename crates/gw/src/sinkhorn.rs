@@ -4,13 +4,13 @@
 //! # Convention
 //! A fuzzy map Γ is an `n0 × n` *density* with respect to μ0 ⊗ μ: `Γ μ = 1`, `Γᵀ μ0 = 1`
 //! (§5.2.2, eq. 5.1). The coupling in the usual optimal-transport sense (what POT returns) is
-//! π = [μ0] Γ [μ], whose marginals are μ0 and μ. The projection of a kernel K is
-//! Γ = [v] K [w] with the scalings v, w of Alg. C.1, whose gauge is fixed by `1ᵀv = 1ᵀw` (C.4).
+//! π = \[μ0\] Γ \[μ\], whose marginals are μ0 and μ. The projection of a kernel K is
+//! Γ = \[v\] K \[w\] with the scalings v, w of Alg. C.1, whose gauge is fixed by `1ᵀv = 1ᵀw` (C.4).
 //!
 //! # Stabilization
 //! The kernel is given by its logarithm Z = ln K. We keep log-potentials f, g and plain scalings
 //! u, z with v = e^f ⊙ u, w = e^g ⊙ z, and iterate Alg. C.1 on the stabilized kernel
-//! K̃ = exp(Z + f ⊕ g). Whenever a scaling leaves [e^-τ, e^τ] (or a sum underflows) it is absorbed
+//! K̃ = exp(Z + f ⊕ g). Whenever a scaling leaves \[e^-τ, e^τ\] (or a sum underflows) it is absorbed
 //! into (f, g) and K̃ is rebuilt with one exact log-domain (log-sum-exp) sweep, following the
 //! absorption scheme of Schmitzer (2019). With max-normalized distances this is stable down to
 //! α = 1e-3 and below: no exponential of a large positive number is ever formed.
@@ -120,9 +120,9 @@ pub struct SinkhornOptions {
     /// Maximum number of sweeps `j` (one sweep updates v and w once). Default 20 000.
     pub max_iters: usize,
     /// Tolerance on the marginal violation ‖π1 − μ0‖₁ + ‖πᵀ1 − μ‖₁ of the coupling
-    /// π = [μ0]Γ[μ] (relative to the total mass). Default 1e-9.
+    /// π = \[μ0\]Γ\[μ\] (relative to the total mass). Default 1e-9.
     pub tol: f64,
-    /// Absorption threshold τ: scalings outside [e^-τ, e^τ] are moved into the log-potentials.
+    /// Absorption threshold τ: scalings outside \[e^-τ, e^τ\] are moved into the log-potentials.
     /// Default 50.
     pub absorb_log: f64,
     /// Over-relaxation ω ∈ [1, 2) of the scaling updates, v ← v^{1−ω} (1 ⊘ K(w⊙μ))^ω
@@ -168,7 +168,7 @@ pub struct SinkhornInfo {
 /// Output of [`sinkhorn_projection`].
 #[derive(Debug, Clone)]
 pub struct SinkhornResult {
-    /// The projected fuzzy map Γ = [v] K [w] (`n0 × n`, density w.r.t. μ0 ⊗ μ).
+    /// The projected fuzzy map Γ = \[v\] K \[w\] (`n0 × n`, density w.r.t. μ0 ⊗ μ).
     pub gamma: Mat<f64>,
     /// ln v (length n0), gauge fixed by 1ᵀv = 1ᵀw (C.4).
     pub log_v: Vec<f64>,
@@ -685,7 +685,7 @@ pub(crate) fn logsumexp(x: &[f64]) -> f64 {
 ///
 /// Kept as the reference the stabilized solver is tested against. It overflows (returns
 /// non-finite scalings, `info.converged == false`) when K has a large dynamic range, e.g.
-/// K = exp(D0[μ0]Γ[μ]Dᵀ/α) with small α; use [`sinkhorn_projection`] in practice.
+/// K = exp(D0\[μ0\]Γ\[μ\]Dᵀ/α) with small α; use [`sinkhorn_projection`] in practice.
 ///
 /// # Errors
 /// Shape mismatches, non-positive measures, unequal masses, negative or non-finite K.

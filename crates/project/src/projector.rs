@@ -55,10 +55,11 @@ pub enum FaceMethod {
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct ProjectOptions {
-    /// How candidate faces are found. Default `Auto`.
+    /// How candidate faces are found (App. A.2 elimination; implementation choice). Default
+    /// `Auto`.
     pub faces: FaceMethod,
-    /// How the nearest embedded vertex is found (nearest-vertex conversion, and Δmin for the
-    /// tree search when `use_delta_min`). Default `Auto`.
+    /// How the nearest embedded vertex is found (vertex-to-vertex conversion of §2.2.3, and
+    /// Δmin of App. A.2 for the tree search when `use_delta_min`). Default `Auto`.
     pub nearest: NearestMethod,
     /// Start the tree search with the bound Δmin of App. A.2 found by a separate
     /// nearest-vertex search. Default false: the best-first search reaches a face as close
@@ -66,12 +67,14 @@ pub struct ProjectOptions {
     /// (measured, `docs/benchmarks.md`). The dense method always uses Δmin.
     pub use_delta_min: bool,
     /// Apply the thesis' per-face test δmin(f) − lmax(f) ≤ Δ (App. A.2) in the leaves before
-    /// the exact projection. The sphere bound of the leaf is usually tighter, so this only
+    /// the exact projection. The leaf's own sphere/slab bound is usually tighter, so this only
     /// pays off for large leaves. Default false.
     pub thesis_face_test: bool,
-    /// Faces per ball-tree leaf. Default 4 (measured, see `docs/benchmarks.md`).
+    /// Faces per ball-tree leaf (implementation choice). Default 4 (2 and 8 measured slower
+    /// on FAUST at k = 30).
     pub face_leaf_size: usize,
-    /// Vertices per ball-tree leaf for the nearest-vertex tree. Default 8.
+    /// Vertices per ball-tree leaf of the nearest-vertex tree (implementation choice).
+    /// Default 8.
     pub vertex_leaf_size: usize,
     /// Process queries in parallel with rayon (results are identical either way). Default true.
     pub parallel: bool,
@@ -178,9 +181,20 @@ struct Scratch {
     cache: Vec<(u32, f64)>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+/// An f64 ordered by `total_cmp` (heap key).
+#[derive(Debug, Clone, Copy)]
 struct OrdF64(f64);
+impl PartialEq for OrdF64 {
+    fn eq(&self, o: &Self) -> bool {
+        self.0.total_cmp(&o.0).is_eq()
+    }
+}
 impl Eq for OrdF64 {}
+impl PartialOrd for OrdF64 {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
 impl Ord for OrdF64 {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&o.0)
@@ -199,7 +213,7 @@ const DENSE_BLOCK: usize = 32;
 const AUTO_SAMPLE: usize = 64;
 /// Target size (entries) of a dense block's distance matrix: large blocks amortize the
 /// packing of the vertex matrix inside the product, small ones stay in cache.
-const DENSE_ENTRIES: usize = 1 << 21;
+const DENSE_ENTRIES: usize = 1 << 23;
 
 /// Per-query output.
 #[derive(Debug, Clone, Copy)]
