@@ -44,7 +44,7 @@ fn basis(m: &TriMesh, k: usize) -> R<LaplaceBasis> {
 }
 
 /// Dense extension of a sparse ground truth (see the module docs).
-fn dense_gt(source: &TriMesh, target: &TriMesh, gt: &GroundTruth) -> VertexMap {
+pub fn dense_gt(source: &TriMesh, gt: &GroundTruth) -> VertexMap {
     let mut img = vec![u32::MAX; source.n_vertices()];
     for (&a, &b) in gt.source.iter().zip(&gt.target) {
         if img[a as usize] == u32::MAX {
@@ -67,7 +67,6 @@ fn dense_gt(source: &TriMesh, target: &TriMesh, gt: &GroundTruth) -> VertexMap {
             img[best as usize]
         })
         .collect();
-    let _ = target;
     VertexMap { targets }
 }
 
@@ -153,7 +152,7 @@ fn fig2_2() -> R<()> {
     let mut rows = Vec::new();
     for (label, (a, b)) in [("same subject (isometric)", ISO_PAIR), ("different subject (non-isometric)", NONISO_PAIR)] {
         let pair = load_pair(Dataset::Faust5k, a, b)?;
-        let gt = dense_gt(&pair.source, &pair.target, &pair.ground_truth).to_precise(&pair.target);
+        let gt = dense_gt(&pair.source, &pair.ground_truth).to_precise(&pair.target);
         let b1 = basis(&pair.source, *ks.last().unwrap())?;
         let b2 = basis(&pair.target, 50)?;
         let vals: Vec<f64> = ks.iter().map(|&k| regularizer(&gt, &pair.target, &b1, &b2, k, 50)).collect::<R<_>>()?;
@@ -190,7 +189,7 @@ fn fig2_3() -> R<()> {
     for (name, (a, b)) in [("isometric", ISO_PAIR), ("non-isometric", NONISO_PAIR)] {
         let pair = load_pair(Dataset::Faust5k, a, b)?;
         let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
-        let gt = dense_gt(&pair.source, &pair.target, &pair.ground_truth).to_precise(&pair.target);
+        let gt = dense_gt(&pair.source, &pair.ground_truth).to_precise(&pair.target);
         let b1 = basis(&pair.source, 60)?;
         let b2 = basis(&pair.target, 50)?;
         let (tu, _) = pair.target.scaled_to_unit_area();
@@ -249,7 +248,7 @@ fn fig2_5() -> R<()> {
     let (a, b) = NONISO_PAIR;
     let pair = load_pair(Dataset::Faust5k, a, b)?;
     let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
-    let gt = dense_gt(&pair.source, &pair.target, &pair.ground_truth);
+    let gt = dense_gt(&pair.source, &pair.ground_truth);
     let (tu, _) = pair.target.scaled_to_unit_area();
     let k2 = 50;
     let k1s = [20, 30, 40, 50, 60, 80, 100, 130, 160, 200];
@@ -305,7 +304,7 @@ fn fig2_9(args: &[&str]) -> R<()> {
     for (i, (a, b)) in pairs.iter().enumerate() {
         let pair = load_pair(Dataset::Faust5k, a, b)?;
         let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
-        let gt = dense_gt(&pair.source, &pair.target, &pair.ground_truth).to_precise(&pair.target);
+        let gt = dense_gt(&pair.source, &pair.ground_truth).to_precise(&pair.target);
         let (tu, _) = pair.target.scaled_to_unit_area();
         let b1 = basis(&pair.source, kmax)?;
         let b2 = basis(&pair.target, kmax.max(k2))?;

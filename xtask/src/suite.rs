@@ -80,6 +80,21 @@ pub fn entries() -> Vec<Entry> {
             quick: false,
             run: geodesics_cat_full,
         },
+        Entry {
+            name: "eval.published_tosca_noniso",
+            quick: true,
+            run: published_tosca_noniso,
+        },
+        Entry {
+            name: "dnd.faust_gt_deblur",
+            quick: true,
+            run: dnd_faust_gt_deblur,
+        },
+        Entry {
+            name: "dnd.bim_denoise",
+            quick: true,
+            run: dnd_bim_denoise,
+        },
     ]
 }
 
@@ -209,4 +224,90 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     } else {
         Err(format!("suite failed:\n  {}", failures.join("\n  ")))
     }
+}
+
+/// Published maps on the first 3 tosca_noniso test pairs: the evaluation protocol end to end
+/// (readers with their index bases, FMM geodesic error, distortion).
+fn published_tosca_noniso(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::{Dataset, DatasetPaths, EvalOptions, benchmark_pairs, read_test_pairs};
+    let pairs = read_test_pairs(DatasetPaths::new(root, Dataset::ToscaNoniso5k).test_pairs()).map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    let sums = benchmark_pairs(root, Dataset::ToscaNoniso5k, &pairs[..3], Some(&["BIM", "WKSini_direct_BCICP"]), &EvalOptions::default())
+        .map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    for s in &sums {
+        out.push(Figure::accuracy(&format!("{}_mean", s.method), s.geodesic_error.mean));
+        out.push(Figure::accuracy(&format!("{}_sym_mean", s.method), s.geodesic_error.sym_mean.unwrap_or(f64::NAN)));
+    }
+    out.push(Figure::timing("eval_s", t.elapsed().as_secs_f64()));
+    Ok(out)
+}
+
+fn unit_basis(m: &TriMesh, k: usize) -> Result<noniso_spectral::LaplaceBasis, String> {
+    let (u, _) = m.scaled_to_unit_area();
+    noniso_spectral::LaplaceBasis::compute(&u, k, &noniso_spectral::EigenOptions::default())
+        .map(|x| x.0)
+        .map_err(|e| e.to_string())
+}
+
+/// DND deblurring of the (densified) FAUST ground truth on one non-isometric pair, k1 = 60,
+/// k2 = 50: geodesic error of the precise map and of the vertex-to-vertex recovery.
+fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::{Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate};
+    use noniso_refine::dnd::{DndOptions, deblur};
+    use noniso_refine::fmap::{functional_map_from_precise, vertex_map_adjoint};
+    let pair = Pair::load(root, Dataset::Faust5k, "tr_reg_010", "tr_reg_001").map_err(|e| e.to_string())?;
+    let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
+    let gt = crate::repro_dnd::dense_gt(&pair.source, &pair.ground_truth).to_precise(&pair.target);
+    let (tu, _) = pair.target.scaled_to_unit_area();
+    let b1 = unit_basis(&pair.source, 60)?;
+    let b2 = unit_basis(&pair.target, 50)?;
+    let c = functional_map_from_precise(&gt, &tu, &b1, &b2, 60, 50).map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    let precise = deblur(&c, &b1, &b2, &tu, &DndOptions::default()).map_err(|e| e.to_string())?;
+    let t_dnd = t.elapsed().as_secs_f64();
+    let vv = vertex_map_adjoint(&c, &b1, &b2, &tu).map_err(|e| e.to_string())?.to_precise(&tu);
+    let ev = |m: &noniso_mesh::PreciseMap| -> Result<(f64, f64), String> {
+        let inputs = EvalInputs { ground_truth: Some(&pair.ground_truth), distances: Some(&fields), ..Default::default() };
+        let r = evaluate(&pair.source, &pair.target, &MapPoints::from_precise(m), &inputs, &EvalOptions::default()).map_err(|e| e.to_string())?;
+        Ok((r.geodesic_error.map(|g| g.mean).unwrap_or(f64::NAN), r.conformal_distortion.median))
+    };
+    let (ep, cp) = ev(&precise.map)?;
+    let (evv, cvv) = ev(&vv)?;
+    Ok(vec![
+        Figure::accuracy("precise_geodesic_error_mean", ep),
+        Figure::accuracy("precise_conformal_median", cp),
+        Figure::accuracy("vertex_geodesic_error_mean", evv),
+        Figure::accuracy("vertex_conformal_median", cvv),
+        Figure::accuracy("fraction_faces_examined", precise.info.projection.map(|s| s.fraction_faces_examined).unwrap_or(f64::NAN)),
+        Figure::timing("dnd_s", t_dnd),
+    ])
+}
+
+/// DND denoising of the published BIM map on the first tosca_noniso pair (k1 = 60, k2 = 50).
+fn dnd_bim_denoise(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::{Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate};
+    use noniso_refine::dnd::{DndOptions, denoise};
+    let pair = Pair::load(root, Dataset::ToscaNoniso5k, "8_gorilla_01", "8_man_01").map_err(|e| e.to_string())?;
+    let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
+    let (tu, _) = pair.target.scaled_to_unit_area();
+    let b1 = unit_basis(&pair.source, 60)?;
+    let b2 = unit_basis(&pair.target, 50)?;
+    let rows = pair.load_map_rows("BIM").map_err(|e| e.to_string())?;
+    let bim = noniso_mesh::VertexMap { targets: rows.iter().map(|r| r.unwrap_or(0)).collect() }.to_precise(&pair.target);
+    let den = denoise(&bim, &b1, &b2, &tu, 60, 50, &DndOptions::default()).map_err(|e| e.to_string())?;
+    let ev = |m: &noniso_mesh::PreciseMap| -> Result<(f64, f64), String> {
+        let inputs = EvalInputs { ground_truth: Some(&pair.ground_truth), distances: Some(&fields), ..Default::default() };
+        let r = evaluate(&pair.source, &pair.target, &MapPoints::from_precise(m), &inputs, &EvalOptions::default()).map_err(|e| e.to_string())?;
+        Ok((r.geodesic_error.and_then(|g| g.sym_mean).unwrap_or(f64::NAN), r.conformal_distortion.median))
+    };
+    let (e0, c0) = ev(&bim)?;
+    let (e1, c1) = ev(&den.map)?;
+    Ok(vec![
+        Figure::accuracy("bim_sym_mean", e0),
+        Figure::accuracy("denoised_sym_mean", e1),
+        Figure::accuracy("bim_conformal_median", c0),
+        Figure::accuracy("denoised_conformal_median", c1),
+        Figure::timing("dnd_s", den.info.time_total_s),
+    ])
 }

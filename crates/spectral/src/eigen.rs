@@ -327,7 +327,8 @@ fn dense_eigen(
 /// One step of subspace iteration followed by Rayleigh–Ritz in the pencil (W, Â):
 /// Φ' = (W − σÂ)⁻¹ Â Φ (computed as Â^{-1/2} T X), columns rescaled by λ_i − σ, then the
 /// p × p problem Φ'ᵀWΦ' z = μ Φ'ᵀÂΦ' z. Removes the rounding-level high-frequency error that
-/// limits the residual of shift-invert Ritz vectors (≈ ε‖S‖/|σ|). Returns (λ, Φ, WΦ).
+/// limits the residual of shift-invert Ritz vectors (≈ ε‖S‖/|σ|). Returns (λ, Φ, WΦ) of the
+/// first `keep` refined pairs.
 fn refine(
     op: &ShiftInvertOp,
     w: &SparseMat,
@@ -336,6 +337,7 @@ fn refine(
     x: MatRef<'_, f64>,
     lam: &[f64],
     sigma: f64,
+    keep: usize,
 ) -> Option<(Vec<f64>, Mat<f64>, Mat<f64>)> {
     let (n, p) = (x.nrows(), x.ncols());
     let mut tx = Mat::<f64>::zeros(n, p);
@@ -358,10 +360,11 @@ fn refine(
     let c = &ginv * &gw * &ginv;
     let c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (c[(i, j)] + c[(j, i)]));
     let (mu, u) = sym_eig(c.as_ref()).ok()?;
-    let z = &ginv * &u;
+    let q = keep.min(p);
+    let z = &ginv * u.as_ref().subcols(0, q);
     let phi2 = matmul(phi.as_ref(), z.as_ref());
     let wphi2 = matmul(wphi.as_ref(), z.as_ref());
-    Some((mu, phi2, wphi2))
+    Some((mu[..q].to_vec(), phi2, wphi2))
 }
 
 /// Residuals ρ_j from precomputed WΦ (columns in parallel).
@@ -476,19 +479,20 @@ fn lanczos_eigen(
                 .zip(snap.theta)
                 .all(|(&e, &t)| !e.is_finite() || e <= 1e-6 * t.abs())
         {
-            // Refine all kept pairs: the extra vectors absorb the components along the next
-            // eigenvectors, so the wanted ones converge in one step.
-            let q = pk;
+            // Refine in the span of all kept pairs (the extra vectors absorb the components
+            // along the next eigenvectors), keep the wanted ones plus two blocks.
+            let keep = (k + 2 * opts.block_size.max(1)).min(pk);
             if let Some((l2, p2, wp2)) = refine(
                 &op,
                 w,
                 mhat,
                 &inv_sqrt,
-                snap.vectors.subcols(0, q),
-                &c.0[..q],
+                snap.vectors,
+                &c.0,
                 sigma,
+                keep,
             ) {
-                refinements += q;
+                refinements += pk;
                 let r2 = residuals_from(wp2.as_ref(), p2.as_ref(), mhat, &l2);
                 c = (l2, p2, r2);
             }
