@@ -3,6 +3,7 @@
 mod bench_dnd;
 mod bench_gw;
 mod bench_mesh;
+mod bench_project;
 mod data;
 mod pyenv;
 mod repro;
@@ -22,6 +23,7 @@ commands:
   suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
   bench dnd          DND deblurring vs pyFM's precise conversion on a tosca_noniso pair
   bench gw           entropic GW vs POT (objective agreement and time)
+  bench project      projection in R^k vs exhaustive search, nearest vertex and pyFM
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
 
 data directory: $NONISO_DATA, default ../shared/data (relative to the workspace root)";
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
         ["bench", "dnd", rest @ ..] => bench_dnd::run(rest),
         ["bench", "gw", rest @ ..] => bench_gw::run(&owned(rest)),
+        ["bench", "project", rest @ ..] => bench_project::run(&owned(rest)),
         ["suite", rest @ ..] => suite::run(rest),
         ["repro", rest @ ..] => repro::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {

@@ -483,7 +483,16 @@ impl<'a> Projector<'a> {
             hits.iter()
                 .enumerate()
                 .map(|(i, h)| {
-                    let (point, sq_dist) = self.finish(&buf[i * k..(i + 1) * k], h.face, h.s, h.t);
+                    let p = &buf[i * k..(i + 1) * k];
+                    let (face, s, t) = if h.face == u32::MAX {
+                        // Defensive: the face at the nearest vertex always passes every test,
+                        // so this is unreachable; fall back to the unbounded tree search.
+                        let hit = self.search(p, f64::INFINITY, &mut Scratch::default());
+                        (hit.face, hit.s, hit.t)
+                    } else {
+                        (h.face, h.s, h.t)
+                    };
+                    let (point, sq_dist) = self.finish(p, face, s, t);
                     Out {
                         point,
                         sq_dist,
