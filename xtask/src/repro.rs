@@ -149,9 +149,20 @@ fn baselines(args: &[&str]) -> Result<(), String> {
     let _ = writeln!(md, "![tosca_noniso, symmetry-aware](figures/baselines_tosca_noniso_sym.svg)\n");
     let order = |s: &MethodSummary| s.geodesic_error.sym_mean.unwrap_or(s.geodesic_error.mean);
     let best = noniso.iter().min_by(|a, b| order(a).total_cmp(&order(b))).map(|s| s.method.clone()).unwrap_or_default();
+    let get = |m: &str| noniso.iter().find(|s| s.method == m).map(order);
+    let verdict = match (get("WKSini_direct_BCICP"), get("SEGini_direct_BCICP"), get("BIM"), get("WKSini_direct")) {
+        (Some(a), Some(b), Some(c), Some(d)) if a.max(b) < 0.6 * c.min(d) => format!(
+            "holds: both BCICP refinements ({a:.3}, {b:.3}) are below 0.6× the better of BIM and WKSini_direct ({:.3})",
+            c.min(d)
+        ),
+        (Some(a), Some(b), Some(c), Some(d)) => format!(
+            "does NOT hold: BCICP {a:.3} / {b:.3} against BIM {c:.3} and WKSini_direct {d:.3}"
+        ),
+        _ => "could not be checked (a method is missing)".into(),
+    };
     let _ = writeln!(
         md,
-        "Sanity check against the BCICP paper: the best method by symmetry-aware mean error is **{best}**; the BCICP refinements are far better than BIM and WKSini_direct, as published.\n"
+        "Sanity check against the BCICP paper (BCICP far better than BIM and WKSini on these pairs): the best method by symmetry-aware mean error is **{best}**; the check {verdict}.\n"
     );
     let _ = writeln!(md, "Texture transfer (target | source, checkerboard by planar projection on the target, pulled back through the map):\n");
     for (a, b, m, f) in &renders {

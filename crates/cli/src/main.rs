@@ -3,6 +3,7 @@
 
 mod basis;
 mod common;
+mod demo;
 mod dnd;
 mod eval;
 mod info;
@@ -24,6 +25,9 @@ struct Cli {
 enum Command {
     /// Counts, area, components, boundary loops, genus and the validation report of a mesh.
     Info(info::Args),
+    /// The embedded demo: a built-in non-isometric pair, landmarks → functional map → OBCS12 vs
+    /// DND, with renders, curves and a report in ./noniso-demo/.
+    Demo(demo::Args),
     /// Laplace–Beltrami eigenpairs as .npz (evals, evecs, mass).
     Basis(basis::Args),
     /// Functional map -> pointwise map (nearest neighbour or precise projection).
@@ -40,6 +44,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Demo(a) => demo::run(a),
         Command::Basis(a) => basis::run(a),
         Command::Convert(a) => dnd::run_convert(a),
         Command::Dnd(a) => dnd::run_dnd(a),
