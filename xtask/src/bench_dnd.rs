@@ -30,8 +30,12 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     }
     let root = crate::data::data_root();
     let d = "tosca_noniso_5k/vtx_5k";
-    let src = load(&root, &format!("{d}/{}.off", pair.0))?.scaled_to_unit_area().0;
-    let tgt = load(&root, &format!("{d}/{}.off", pair.1))?.scaled_to_unit_area().0;
+    let src = load(&root, &format!("{d}/{}.off", pair.0))?
+        .scaled_to_unit_area()
+        .0;
+    let tgt = load(&root, &format!("{d}/{}.off", pair.1))?
+        .scaled_to_unit_area()
+        .0;
     let bim = maps::read_vertex_map(
         root.join(format!("{d}/maps/BIM/{}_{}.map", pair.0, pair.1)),
         false,
@@ -40,10 +44,15 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     let (k1, k2) = (60, 50);
     let t = Instant::now();
-    let b1 = LaplaceBasis::compute(&src, k1, &EigenOptions::default()).map_err(|e| e.to_string())?.0;
-    let b2 = LaplaceBasis::compute(&tgt, k2, &EigenOptions::default()).map_err(|e| e.to_string())?.0;
+    let b1 = LaplaceBasis::compute(&src, k1, &EigenOptions::default())
+        .map_err(|e| e.to_string())?
+        .0;
+    let b2 = LaplaceBasis::compute(&tgt, k2, &EigenOptions::default())
+        .map_err(|e| e.to_string())?
+        .0;
     let t_basis = t.elapsed().as_secs_f64();
-    let c12 = functional_map_from_precise(&bim.to_precise(&tgt), &tgt, &b1, &b2, k1, k2).map_err(|e| e.to_string())?;
+    let c12 = functional_map_from_precise(&bim.to_precise(&tgt), &tgt, &b1, &b2, k1, k2)
+        .map_err(|e| e.to_string())?;
     let mut times = Vec::new();
     let mut times_v = Vec::new();
     let mut last = None;
@@ -53,8 +62,14 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         times.push(t.elapsed().as_secs_f64());
         last = Some(r);
         let t = Instant::now();
-        let v = deblur(&c12, &b1, &b2, &tgt, &DndOptions::default().with_recovery(Recovery::VertexToVertex))
-            .map_err(|e| e.to_string())?;
+        let v = deblur(
+            &c12,
+            &b1,
+            &b2,
+            &tgt,
+            &DndOptions::default().with_recovery(Recovery::VertexToVertex),
+        )
+        .map_err(|e| e.to_string())?;
         times_v.push(t.elapsed().as_secs_f64());
         std::hint::black_box(v);
     }
@@ -75,18 +90,31 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     let psi2 = b2.evecs.subcols(0, k2).to_owned();
     let q = &psi1 * &c12;
     let faces: Vec<f64> = tgt.faces().iter().flatten().map(|&i| i as f64).collect();
-    let w = |name: &str, shape: &[usize], data: &[f64]| npy::write_npy(dir.join(name), shape, data).map_err(|e| e.to_string());
+    let w = |name: &str, shape: &[usize], data: &[f64]| {
+        npy::write_npy(dir.join(name), shape, data).map_err(|e| e.to_string())
+    };
     w("verts.npy", &[tgt.n_vertices(), k2], &rows(&psi2))?;
     w("faces.npy", &[tgt.n_faces(), 3], &faces)?;
     w("queries.npy", &[src.n_vertices(), k2], &rows(&q))?;
     let out = run_script("bench_project.py", &[dir.display().to_string()])?;
-    let py: serde_json::Value = serde_json::from_str(out.trim()).map_err(|e| format!("bad pyFM output: {e}"))?;
+    let py: serde_json::Value =
+        serde_json::from_str(out.trim()).map_err(|e| format!("bad pyFM output: {e}"))?;
     let t_py = py["time_s"].as_f64().ok_or("pyFM output lacks time_s")?;
     let pyf = npy::read_npy(dir.join("pyfm_faces.npy")).map_err(|e| e.to_string())?;
     let pyd = npy::read_npy(dir.join("pyfm_sqdist.npy")).map_err(|e| e.to_string())?;
     let ours = sq_dists(&r.map, &tgt, &psi2, &q);
-    let same_face = r.map.points.iter().zip(&pyf.data).filter(|(p, f)| p.face as f64 == **f).count();
-    let worse = ours.iter().zip(&pyd.data).filter(|(a, b)| **a > **b * (1.0 + 1e-9) + 1e-15).count();
+    let same_face = r
+        .map
+        .points
+        .iter()
+        .zip(&pyf.data)
+        .filter(|(p, f)| p.face as f64 == **f)
+        .count();
+    let worse = ours
+        .iter()
+        .zip(&pyd.data)
+        .filter(|(a, b)| **a > **b * (1.0 + 1e-9) + 1e-15)
+        .count();
     let ours_t = median(&times);
     println!(
         "bench dnd: {} -> {} ({} -> {} vertices, {} target faces), k1 = {k1}, k2 = {k2}, median of {reps}",
@@ -98,9 +126,18 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     );
     println!("| method | time (s) | vs noniso precise |");
     println!("|---|---:|---:|");
-    println!("| noniso DND deblur, precise (embedding + ball tree + projection) | {ours_t:.4} | 1.0x |");
-    println!("| noniso vertex-to-vertex recovery | {:.4} | {:.2}x |", median(&times_v), median(&times_v) / ours_t);
-    println!("| pyFM nn_query_precise_np (1 run) | {t_py:.3} | {:.1}x slower |", t_py / ours_t);
+    println!(
+        "| noniso DND deblur, precise (embedding + ball tree + projection) | {ours_t:.4} | 1.0x |"
+    );
+    println!(
+        "| noniso vertex-to-vertex recovery | {:.4} | {:.2}x |",
+        median(&times_v),
+        median(&times_v) / ours_t
+    );
+    println!(
+        "| pyFM nn_query_precise_np (1 run) | {t_py:.3} | {:.1}x slower |",
+        t_py / ours_t
+    );
     println!(
         "agreement with pyFM: same face for {same_face}/{} queries; ours farther than pyFM's for {worse} queries",
         ours.len()
@@ -118,7 +155,12 @@ pub fn run(args: &[&str]) -> Result<(), String> {
 
 /// Squared distance from each query (Ψ1 C12)_i to its image Σ_c w_c (Ψ2)_{f_c}, recomputed
 /// from the map so the comparison does not depend on internal bookkeeping.
-fn sq_dists(map: &noniso_mesh::PreciseMap, tgt: &noniso_mesh::TriMesh, psi2: &Mat<f64>, q: &Mat<f64>) -> Vec<f64> {
+fn sq_dists(
+    map: &noniso_mesh::PreciseMap,
+    tgt: &noniso_mesh::TriMesh,
+    psi2: &Mat<f64>,
+    q: &Mat<f64>,
+) -> Vec<f64> {
     map.points
         .iter()
         .enumerate()

@@ -37,7 +37,9 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         mesh = Some(m);
     }
     let m = mesh.ok_or("no repetitions")?;
-    let dir = crate::pyenv::workspace_root().join("target").join("bench-mesh");
+    let dir = crate::pyenv::workspace_root()
+        .join("target")
+        .join("bench-mesh");
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let v: Vec<f64> = m.vertices().iter().flatten().copied().collect();
     let f: Vec<f64> = m.faces().iter().flatten().map(|&i| i as f64).collect();
@@ -51,7 +53,8 @@ pub fn run(args: &[&str]) -> Result<(), String> {
             reps.to_string(),
         ],
     )?;
-    let py: serde_json::Value = serde_json::from_str(out.trim()).map_err(|e| format!("bad peer output: {e}"))?;
+    let py: serde_json::Value =
+        serde_json::from_str(out.trim()).map_err(|e| format!("bad peer output: {e}"))?;
     let pm = |k: &str| -> f64 {
         py[k]
             .as_array()
@@ -67,18 +70,41 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     println!("| step | noniso (s) | peer | peer (s) | peer / noniso |");
     println!("|---|---:|---|---:|---:|");
     let row = |step: &str, ours: f64, peer: &str, p: f64| {
-        println!("| {step} | {ours:.4} | {peer} | {p:.4} | {:.1}x |", p / ours);
+        println!(
+            "| {step} | {ours:.4} | {peer} | {p:.4} | {:.1}x |",
+            p / ours
+        );
     };
     println!(
         "| load (binary PLY with tristrips) + validation | {ours_load:.4} | (peers get V, F from .npy: {:.4} s) | — | — |",
         pm("load_npy")
     );
-    row("W + A", ours_ops, "scipy vectorized cotan", pm("scipy_cotan"));
-    row("W + A", ours_ops, "robust_laplacian.mesh_laplacian", pm("robust_laplacian"));
-    row("heat setup", ours_heat, "potpourri3d MeshHeatMethodDistanceSolver", pm("pp3d_heat_setup"));
+    row(
+        "W + A",
+        ours_ops,
+        "scipy vectorized cotan",
+        pm("scipy_cotan"),
+    );
+    row(
+        "W + A",
+        ours_ops,
+        "robust_laplacian.mesh_laplacian",
+        pm("robust_laplacian"),
+    );
+    row(
+        "heat setup",
+        ours_heat,
+        "potpourri3d MeshHeatMethodDistanceSolver",
+        pm("pp3d_heat_setup"),
+    );
     let total_ours = ours_ops + ours_heat;
     let total_peer = pm("scipy_cotan") + pm("pp3d_heat_setup");
-    row("W + A + heat setup", total_ours, "scipy + potpourri3d", total_peer);
+    row(
+        "W + A + heat setup",
+        total_ours,
+        "scipy + potpourri3d",
+        total_peer,
+    );
     if let Some(e) = py.get("robust_laplacian_error").or(py.get("pp3d_error")) {
         println!("peer error: {e}");
     }

@@ -80,8 +80,10 @@ pub fn check(args: &[&str]) -> Result<(), String> {
             }
         };
         let ms = t.elapsed().as_secs_f64() * 1e3;
-        if let Some((nv, nf)) = off_header_counts(f).filter(|_| rel.ends_with(".off")) {
-            if nv != raw.vertices.len() || nf > raw.faces.len() {
+        if let Some((nv, nf)) = off_header_counts(f).filter(|_| rel.ends_with(".off"))
+            && (nv != raw.vertices.len() || nf > raw.faces.len())
+        {
+            {
                 println!(
                     "{rel:<44} COUNT MISMATCH: header {nv} v / {nf} f, read {} v / {} f",
                     raw.vertices.len(),

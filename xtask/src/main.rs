@@ -72,7 +72,15 @@ fn ci() -> Result<(), String> {
     let root = pyenv::workspace_root();
     let steps: &[&[&str]] = &[
         &["fmt", "--all", "--", "--check"],
-        &["clippy", "--release", "--workspace", "--all-targets", "--", "-D", "warnings"],
+        &[
+            "clippy",
+            "--release",
+            "--workspace",
+            "--all-targets",
+            "--",
+            "-D",
+            "warnings",
+        ],
         &["test", "--release", "--workspace", "--all-features"],
         &["xtask", "data", "check"],
         &["xtask", "suite", "--quick"],

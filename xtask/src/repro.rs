@@ -7,8 +7,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use noniso_eval::{
-    Dataset, EvalOptions, MethodSummary, Pair, PlotOptions, benchmark_pairs_with_progress, methods_table,
-    read_test_pairs, summary_series, write_curves_png, write_curves_svg, DatasetPaths,
+    Dataset, DatasetPaths, EvalOptions, MethodSummary, Pair, PlotOptions,
+    benchmark_pairs_with_progress, methods_table, read_test_pairs, summary_series,
+    write_curves_png, write_curves_svg,
 };
 use noniso_mesh::io::atomic_write;
 use noniso_viz::{Checkerboard, Frame, RenderOptions, View, texture_transfer_image};
@@ -57,7 +58,10 @@ fn progress_printer(what: &'static str) -> impl FnMut(usize, usize) {
     let t = Instant::now();
     move |d, n| {
         if d == n || d % 5 == 0 {
-            eprintln!("  {what}: {d}/{n} pairs, {:.0} s", t.elapsed().as_secs_f64());
+            eprintln!(
+                "  {what}: {d}/{n} pairs, {:.0} s",
+                t.elapsed().as_secs_f64()
+            );
         }
     }
 }
@@ -77,36 +81,77 @@ fn baselines(args: &[&str]) -> Result<(), String> {
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match *a {
-            "--pairs" => noniso_pairs = it.next().and_then(|s| s.parse().ok()).ok_or("--pairs N")?,
-            "--iso-pairs" => iso_pairs = it.next().and_then(|s| s.parse().ok()).ok_or("--iso-pairs N")?,
-            _ => return Err("usage: cargo xtask repro baselines [--pairs N] [--iso-pairs N]".into()),
+            "--pairs" => {
+                noniso_pairs = it.next().and_then(|s| s.parse().ok()).ok_or("--pairs N")?
+            }
+            "--iso-pairs" => {
+                iso_pairs = it
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or("--iso-pairs N")?
+            }
+            _ => {
+                return Err("usage: cargo xtask repro baselines [--pairs N] [--iso-pairs N]".into());
+            }
         }
     }
     let root = crate::data::data_root();
     let t0 = Instant::now();
     let opts = EvalOptions::default();
-    let np = read_test_pairs(DatasetPaths::new(&root, Dataset::ToscaNoniso5k).test_pairs()).map_err(|e| e.to_string())?;
-    let np = spread(&np, noniso_pairs);
-    eprintln!("baselines: tosca_noniso_5k, {} pairs, every published method", np.len());
-    let noniso = benchmark_pairs_with_progress(&root, Dataset::ToscaNoniso5k, &np, None, &opts, &mut progress_printer("tosca_noniso"))
+    let np = read_test_pairs(DatasetPaths::new(&root, Dataset::ToscaNoniso5k).test_pairs())
         .map_err(|e| e.to_string())?;
-    let ip = read_test_pairs(DatasetPaths::new(&root, Dataset::ToscaIso5k).test_pairs()).map_err(|e| e.to_string())?;
+    let np = spread(&np, noniso_pairs);
+    eprintln!(
+        "baselines: tosca_noniso_5k, {} pairs, every published method",
+        np.len()
+    );
+    let noniso = benchmark_pairs_with_progress(
+        &root,
+        Dataset::ToscaNoniso5k,
+        &np,
+        None,
+        &opts,
+        &mut progress_printer("tosca_noniso"),
+    )
+    .map_err(|e| e.to_string())?;
+    let ip = read_test_pairs(DatasetPaths::new(&root, Dataset::ToscaIso5k).test_pairs())
+        .map_err(|e| e.to_string())?;
     let n_iso_total = ip.len();
     let ip = spread(&ip, iso_pairs);
-    eprintln!("baselines: tosca_iso_5k, {} of {n_iso_total} pairs, WKSini_direct", ip.len());
-    let iso = benchmark_pairs_with_progress(&root, Dataset::ToscaIso5k, &ip, Some(&["WKSini_direct"]), &opts, &mut progress_printer("tosca_iso"))
-        .map_err(|e| e.to_string())?;
+    eprintln!(
+        "baselines: tosca_iso_5k, {} of {n_iso_total} pairs, WKSini_direct",
+        ip.len()
+    );
+    let iso = benchmark_pairs_with_progress(
+        &root,
+        Dataset::ToscaIso5k,
+        &ip,
+        Some(&["WKSini_direct"]),
+        &opts,
+        &mut progress_printer("tosca_iso"),
+    )
+    .map_err(|e| e.to_string())?;
     std::fs::create_dir_all(figures()).map_err(|e| e.to_string())?;
     for (name, sums, title) in [
-        ("baselines_tosca_noniso", &noniso, "TOSCA non-isometric (published maps)"),
-        ("baselines_tosca_iso", &iso, "TOSCA isometric (published maps)"),
+        (
+            "baselines_tosca_noniso",
+            &noniso,
+            "TOSCA non-isometric (published maps)",
+        ),
+        (
+            "baselines_tosca_iso",
+            &iso,
+            "TOSCA isometric (published maps)",
+        ),
     ] {
         for (suffix, sym) in [("", false), ("_sym", true)] {
             let mut po = PlotOptions::default();
             po.title = format!("{title}{}", if sym { ", symmetry-aware" } else { "" });
             let series = summary_series(sums, sym);
-            write_curves_svg(figures().join(format!("{name}{suffix}.svg")), &series, &po).map_err(|e| e.to_string())?;
-            write_curves_png(figures().join(format!("{name}{suffix}.png")), &series, &po).map_err(|e| e.to_string())?;
+            write_curves_svg(figures().join(format!("{name}{suffix}.svg")), &series, &po)
+                .map_err(|e| e.to_string())?;
+            write_curves_png(figures().join(format!("{name}{suffix}.png")), &series, &po)
+                .map_err(|e| e.to_string())?;
         }
     }
     // Texture transfer for two pairs: BIM vs the BCICP refinement.
@@ -117,16 +162,25 @@ fn baselines(args: &[&str]) -> Result<(), String> {
             Err(_) => continue,
         };
         for method in ["BIM", "WKSini_direct_BCICP"] {
-            let Ok(rows) = pair.load_map_rows(method) else { continue };
+            let Ok(rows) = pair.load_map_rows(method) else {
+                continue;
+            };
             let vm = noniso_mesh::VertexMap {
                 targets: rows.iter().map(|r| r.unwrap_or(0)).collect(),
             };
             let mut ro = RenderOptions::new(420, 420, View::Front);
             ro.frame = Frame::z_up();
-            let img = texture_transfer_image(&vm, &pair.source, &pair.target, &Checkerboard::default(), &ro)
-                .map_err(|e| e.to_string())?;
+            let img = texture_transfer_image(
+                &vm,
+                &pair.source,
+                &pair.target,
+                &Checkerboard::default(),
+                &ro,
+            )
+            .map_err(|e| e.to_string())?;
             let f = format!("baselines_transfer_{a}_{b}_{method}.png");
-            img.write_png(figures().join(&f)).map_err(|e| e.to_string())?;
+            img.write_png(figures().join(&f))
+                .map_err(|e| e.to_string())?;
             renders.push((a, b, method, f));
         }
     }
@@ -137,7 +191,11 @@ fn baselines(args: &[&str]) -> Result<(), String> {
         "Command: `cargo xtask repro baselines` ({:.0} s on this machine). Geodesic error per Kim et al. 2011 (fast marching on the target, ÷ √area of the target), pooled over all ground-truth rows of all pairs; symmetry-aware = per row the smaller error against the direct and the mirrored (`.sym.vts`) ground truth. Conformal distortion is the per-pair median of σ1/σ2 + σ2/σ1 − 2 over source faces (vertex maps collapse faces, so means are dominated by near-degenerate images), then the median over pairs; coverage = fraction of target area touched by image points.\n",
         t0.elapsed().as_secs_f64()
     );
-    let _ = writeln!(md, "### tosca_noniso_5k ({} test pairs, 900 sparse rows each)\n", np.len());
+    let _ = writeln!(
+        md,
+        "### tosca_noniso_5k ({} test pairs, 900 sparse rows each)\n",
+        np.len()
+    );
     md.push_str(&methods_table(&noniso).to_markdown());
     let _ = writeln!(
         md,
@@ -145,12 +203,27 @@ fn baselines(args: &[&str]) -> Result<(), String> {
         ip.len()
     );
     md.push_str(&methods_table(&iso).to_markdown());
-    let _ = writeln!(md, "\nCurves: `figures/baselines_tosca_noniso.svg`, `figures/baselines_tosca_noniso_sym.svg`, `figures/baselines_tosca_iso.svg`.\n");
-    let _ = writeln!(md, "![tosca_noniso, symmetry-aware](figures/baselines_tosca_noniso_sym.svg)\n");
+    let _ = writeln!(
+        md,
+        "\nCurves: `figures/baselines_tosca_noniso.svg`, `figures/baselines_tosca_noniso_sym.svg`, `figures/baselines_tosca_iso.svg`.\n"
+    );
+    let _ = writeln!(
+        md,
+        "![tosca_noniso, symmetry-aware](figures/baselines_tosca_noniso_sym.svg)\n"
+    );
     let order = |s: &MethodSummary| s.geodesic_error.sym_mean.unwrap_or(s.geodesic_error.mean);
-    let best = noniso.iter().min_by(|a, b| order(a).total_cmp(&order(b))).map(|s| s.method.clone()).unwrap_or_default();
+    let best = noniso
+        .iter()
+        .min_by(|a, b| order(a).total_cmp(&order(b)))
+        .map(|s| s.method.clone())
+        .unwrap_or_default();
     let get = |m: &str| noniso.iter().find(|s| s.method == m).map(order);
-    let verdict = match (get("WKSini_direct_BCICP"), get("SEGini_direct_BCICP"), get("BIM"), get("WKSini_direct")) {
+    let verdict = match (
+        get("WKSini_direct_BCICP"),
+        get("SEGini_direct_BCICP"),
+        get("BIM"),
+        get("WKSini_direct"),
+    ) {
         (Some(a), Some(b), Some(c), Some(d)) if a.max(b) < 0.6 * c.min(d) => format!(
             "holds: both BCICP refinements ({a:.3}, {b:.3}) are below 0.6× the better of BIM and WKSini_direct ({:.3})",
             c.min(d)
@@ -164,9 +237,16 @@ fn baselines(args: &[&str]) -> Result<(), String> {
         md,
         "Sanity check against the BCICP paper (BCICP far better than BIM and WKSini on these pairs): the best method by symmetry-aware mean error is **{best}**; the check {verdict}.\n"
     );
-    let _ = writeln!(md, "Texture transfer (target | source, checkerboard by planar projection on the target, pulled back through the map):\n");
+    let _ = writeln!(
+        md,
+        "Texture transfer (target | source, checkerboard by planar projection on the target, pulled back through the map):\n"
+    );
     for (a, b, m, f) in &renders {
-        let _ = writeln!(md, "- {a} → {b}, {m}: ![]({})", Path::new("figures").join(f).display());
+        let _ = writeln!(
+            md,
+            "- {a} → {b}, {m}: ![]({})",
+            Path::new("figures").join(f).display()
+        );
     }
     write_section("10_baselines", &md)?;
     println!("{md}");

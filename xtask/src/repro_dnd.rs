@@ -9,12 +9,15 @@ use std::time::Instant;
 
 use faer::Mat;
 use noniso_eval::{
-    Curve, Dataset, DatasetPaths, EvalInputs, EvalOptions, GroundTruth, MapPoints, Pair, PlotOptions, Series,
-    TargetDistances, evaluate, read_test_pairs, write_curves_png, write_curves_svg,
+    Curve, Dataset, DatasetPaths, EvalInputs, EvalOptions, GroundTruth, MapPoints, Pair,
+    PlotOptions, Series, TargetDistances, evaluate, read_test_pairs, write_curves_png,
+    write_curves_svg,
 };
 use noniso_mesh::{PreciseMap, TriMesh, VertexMap};
 use noniso_refine::dnd::{DndOptions, deblur, denoise};
-use noniso_refine::fmap::{functional_map_from_precise, pull_back_basis, vertex_map_adjoint, vertex_map_obcs12};
+use noniso_refine::fmap::{
+    functional_map_from_precise, pull_back_basis, vertex_map_adjoint, vertex_map_obcs12,
+};
 use noniso_spectral::{EigenOptions, LaplaceBasis};
 use noniso_viz::{Checkerboard, Frame, RenderOptions, View, texture_transfer_image};
 
@@ -34,13 +37,16 @@ pub fn run(id: &str, args: &[&str]) -> R<()> {
         "fig2.9" => fig2_9(args),
         "fig2.11" => fig2_11(),
         "sec2.3.2" => sec2_3_2(args),
+        "heads" => heads(),
         _ => Err(format!("unknown reproduction {id:?}")),
     }
 }
 
 fn basis(m: &TriMesh, k: usize) -> R<LaplaceBasis> {
     let (u, _) = m.scaled_to_unit_area();
-    Ok(LaplaceBasis::compute(&u, k, &EigenOptions::default()).map_err(s)?.0)
+    Ok(LaplaceBasis::compute(&u, k, &EigenOptions::default())
+        .map_err(s)?
+        .0)
 }
 
 /// Dense extension of a sparse ground truth (see the module docs).
@@ -51,7 +57,9 @@ pub fn dense_gt(source: &TriMesh, gt: &GroundTruth) -> VertexMap {
             img[a as usize] = b;
         }
     }
-    let covered: Vec<u32> = (0..source.n_vertices() as u32).filter(|&v| img[v as usize] != u32::MAX).collect();
+    let covered: Vec<u32> = (0..source.n_vertices() as u32)
+        .filter(|&v| img[v as usize] != u32::MAX)
+        .collect();
     let v = source.vertices();
     let targets = (0..source.n_vertices())
         .map(|i| {
@@ -87,7 +95,14 @@ fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
         distances: Some(fields),
         ..Default::default()
     };
-    let r = evaluate(&pair.source, &pair.target, &mp, &inputs, &EvalOptions::default()).map_err(s)?;
+    let r = evaluate(
+        &pair.source,
+        &pair.target,
+        &mp,
+        &inputs,
+        &EvalOptions::default(),
+    )
+    .map_err(s)?;
     let g = r.geodesic_error.ok_or("no geodesic error")?;
     Ok(Eval {
         mean: g.mean,
@@ -98,8 +113,14 @@ fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
 
 fn faust_pairs(isometric: Option<bool>) -> R<Vec<(String, String)>> {
     let root = crate::data::data_root();
-    let all = read_test_pairs(DatasetPaths::new(&root, Dataset::Faust5k).test_pairs()).map_err(s)?;
-    let subject = |n: &str| n.trim_start_matches("tr_reg_").parse::<u32>().map(|x| x / 10).unwrap_or(99);
+    let all =
+        read_test_pairs(DatasetPaths::new(&root, Dataset::Faust5k).test_pairs()).map_err(s)?;
+    let subject = |n: &str| {
+        n.trim_start_matches("tr_reg_")
+            .parse::<u32>()
+            .map(|x| x / 10)
+            .unwrap_or(99)
+    };
     Ok(all
         .into_iter()
         .filter(|(a, b)| isometric.is_none_or(|iso| (subject(a) == subject(b)) == iso))
@@ -111,15 +132,33 @@ fn load_pair(ds: Dataset, a: &str, b: &str) -> R<Pair> {
 }
 
 /// R(P) = ‖(I − Ψ1Ψ1⁺) P Ψ2‖²_{M1} = ‖P Ψ2‖²_{A1} − ‖Ψ1⁺ P Ψ2‖²_F (Ψ1 A1-orthonormal).
-fn regularizer(p: &PreciseMap, target: &TriMesh, b1: &LaplaceBasis, b2: &LaplaceBasis, k1: usize, k2: usize) -> R<f64> {
+fn regularizer(
+    p: &PreciseMap,
+    target: &TriMesh,
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    k1: usize,
+    k2: usize,
+) -> R<f64> {
     let pb = pull_back_basis(p, target, b2, k2);
-    let full: f64 = (0..pb.nrows()).map(|i| b1.mass[i] * (0..k2).map(|j| pb[(i, j)].powi(2)).sum::<f64>()).sum();
+    let full: f64 = (0..pb.nrows())
+        .map(|i| b1.mass[i] * (0..k2).map(|j| pb[(i, j)].powi(2)).sum::<f64>())
+        .sum();
     let c = functional_map_from_precise(p, target, b1, b2, k1, k2).map_err(s)?;
-    let proj: f64 = (0..k1).map(|i| (0..k2).map(|j| c[(i, j)].powi(2)).sum::<f64>()).sum();
+    let proj: f64 = (0..k1)
+        .map(|i| (0..k2).map(|j| c[(i, j)].powi(2)).sum::<f64>())
+        .sum();
     Ok((full - proj).max(0.0))
 }
 
-fn write_plot(name: &str, title: &str, x: &str, y: &str, series: &[Series], percent: bool) -> R<()> {
+fn write_plot(
+    name: &str,
+    title: &str,
+    x: &str,
+    y: &str,
+    series: &[Series],
+    percent: bool,
+) -> R<()> {
     let mut po = PlotOptions::default();
     po.title = title.into();
     po.x_label = x.into();
@@ -147,29 +186,70 @@ const NONISO_PAIR: (&str, &str) = ("tr_reg_010", "tr_reg_001");
 fn fig2_2() -> R<()> {
     let t0 = Instant::now();
     let ks: Vec<usize> = (1..=20).map(|i| 10 * i).collect();
-    let mut md = String::from("## fig2.2: the regularizer R(P) of the ground-truth map vs k1 (k2 = 50)\n\n");
+    let mut md =
+        String::from("## fig2.2: the regularizer R(P) of the ground-truth map vs k1 (k2 = 50)\n\n");
     let mut series = Vec::new();
     let mut rows = Vec::new();
-    for (label, (a, b)) in [("same subject (isometric)", ISO_PAIR), ("different subject (non-isometric)", NONISO_PAIR)] {
+    for (label, (a, b)) in [
+        ("same subject (isometric)", ISO_PAIR),
+        ("different subject (non-isometric)", NONISO_PAIR),
+    ] {
         let pair = load_pair(Dataset::Faust5k, a, b)?;
         let gt = dense_gt(&pair.source, &pair.ground_truth).to_precise(&pair.target);
         let b1 = basis(&pair.source, *ks.last().unwrap())?;
         let b2 = basis(&pair.target, 50)?;
-        let vals: Vec<f64> = ks.iter().map(|&k| regularizer(&gt, &pair.target, &b1, &b2, k, 50)).collect::<R<_>>()?;
+        let vals: Vec<f64> = ks
+            .iter()
+            .map(|&k| regularizer(&gt, &pair.target, &b1, &b2, k, 50))
+            .collect::<R<_>>()?;
         rows.push((format!("{label}: {a} → {b}"), vals.clone()));
-        series.push(xy(label, &ks.iter().map(|&k| k as f64).collect::<Vec<_>>(), &vals));
+        series.push(xy(
+            label,
+            &ks.iter().map(|&k| k as f64).collect::<Vec<_>>(),
+            &vals,
+        ));
     }
-    write_plot("fig2_2_regularizer", "R(P) of the ground truth vs k1 (k2 = 50)", "k1", "R(P)", &series, false)?;
-    let _ = writeln!(md, "Command: `cargo xtask repro fig2.2` ({:.0} s). Shapes: FAUST 5k remeshed (target {}); R(P) = ‖(I − Ψ1Ψ1⁺)PΨ2‖²_M1 on unit-area meshes.\n", t0.elapsed().as_secs_f64(), ISO_PAIR.1);
-    let _ = writeln!(md, "| k1 | {} |", ks.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(" | "));
+    write_plot(
+        "fig2_2_regularizer",
+        "R(P) of the ground truth vs k1 (k2 = 50)",
+        "k1",
+        "R(P)",
+        &series,
+        false,
+    )?;
+    let _ = writeln!(
+        md,
+        "Command: `cargo xtask repro fig2.2` ({:.0} s). Shapes: FAUST 5k remeshed (target {}); R(P) = ‖(I − Ψ1Ψ1⁺)PΨ2‖²_M1 on unit-area meshes.\n",
+        t0.elapsed().as_secs_f64(),
+        ISO_PAIR.1
+    );
+    let _ = writeln!(
+        md,
+        "| k1 | {} |",
+        ks.iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(" | ")
+    );
     let _ = writeln!(md, "|---|{}", "---:|".repeat(ks.len()));
     for (l, v) in &rows {
-        let _ = writeln!(md, "| {l} | {} |", v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(
+            md,
+            "| {l} | {} |",
+            v.iter()
+                .map(|x| format!("{x:.3}"))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
     }
     // Where each curve gets within 1.5x of its value at the largest k1 (its plateau).
     let knee = |v: &[f64]| {
         let last = *v.last().unwrap_or(&0.0);
-        ks.iter().zip(v).find(|(_, x)| **x <= 1.5 * last).map(|(k, _)| *k).unwrap_or(0)
+        ks.iter()
+            .zip(v)
+            .find(|(_, x)| **x <= 1.5 * last)
+            .map(|(k, _)| *k)
+            .unwrap_or(0)
     };
     let _ = writeln!(
         md,
@@ -184,8 +264,13 @@ fn fig2_2() -> R<()> {
 
 fn fig2_3() -> R<()> {
     let t0 = Instant::now();
-    let mut md = String::from("## fig2.3: deblurring the ground-truth functional map, k2 = 50, k1 ∈ {50, 55, 60}\n\n");
-    let _ = writeln!(md, "| pair | k1 | mean geodesic error | conformal distortion (median) |\n|---|---:|---:|---:|");
+    let mut md = String::from(
+        "## fig2.3: deblurring the ground-truth functional map, k2 = 50, k1 ∈ {50, 55, 60}\n\n",
+    );
+    let _ = writeln!(
+        md,
+        "| pair | k1 | mean geodesic error | conformal distortion (median) |\n|---|---:|---:|---:|"
+    );
     for (name, (a, b)) in [("isometric", ISO_PAIR), ("non-isometric", NONISO_PAIR)] {
         let pair = load_pair(Dataset::Faust5k, a, b)?;
         let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
@@ -198,12 +283,27 @@ fn fig2_3() -> R<()> {
             let c = functional_map_from_precise(&gt, &tu, &b1, &b2, k1, 50).map_err(s)?;
             let r = deblur(&c, &b1, &b2, &tu, &DndOptions::default()).map_err(s)?;
             let e = eval(&pair, &r.map, &fields)?;
-            let _ = writeln!(md, "| {name} {a} → {b} | {k1} | {:.4} | {:.4} |", e.mean, e.conformal_median);
+            let _ = writeln!(
+                md,
+                "| {name} {a} → {b} | {k1} | {:.4} | {:.4} |",
+                e.mean, e.conformal_median
+            );
             series.push(Series::new(format!("k1 = {k1}"), e.curve));
         }
-        write_plot(&format!("fig2_3_{name}"), &format!("Deblurring the ground truth, {name} pair, k2 = 50"), "geodesic error / sqrt(area)", "% correspondences", &series, true)?;
+        write_plot(
+            &format!("fig2_3_{name}"),
+            &format!("Deblurring the ground truth, {name} pair, k2 = 50"),
+            "geodesic error / sqrt(area)",
+            "% correspondences",
+            &series,
+            true,
+        )?;
     }
-    let _ = writeln!(md, "\nCommand: `cargo xtask repro fig2.3` ({:.0} s). Curves: ![](figures/fig2_3_isometric.svg) ![](figures/fig2_3_non-isometric.svg)\n", t0.elapsed().as_secs_f64());
+    let _ = writeln!(
+        md,
+        "\nCommand: `cargo xtask repro fig2.3` ({:.0} s). Curves: ![](figures/fig2_3_isometric.svg) ![](figures/fig2_3_non-isometric.svg)\n",
+        t0.elapsed().as_secs_f64()
+    );
     write_section("21_fig2.3", &md)?;
     println!("{md}");
     Ok(())
@@ -212,9 +312,13 @@ fn fig2_3() -> R<()> {
 /// r-ring noise: each image moves to a random vertex within r rings of its true vertex.
 fn ring_noise(map: &VertexMap, target: &TriMesh, r: usize, seed: u64) -> VertexMap {
     let nb = target.vertex_neighbors();
-    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     let mut next = move |n: usize| {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((state >> 33) as usize) % n
     };
     VertexMap {
@@ -255,8 +359,19 @@ fn fig2_5() -> R<()> {
     let b1 = basis(&pair.source, *k1s.last().unwrap())?;
     let b2 = basis(&pair.target, k2)?;
     let mut md = String::from("## fig2.5: denoising r-ring noise (non-isometric FAUST pair)\n\n");
-    let _ = writeln!(md, "Pair {a} → {b}; the dense ground truth with every image moved to a uniformly random vertex of its r-ring; denoised with k2 = {k2} and varying k1.\n");
-    let _ = writeln!(md, "| r | noisy | {} |\n|---|---:|{}", k1s.iter().map(|k| format!("k1 = {k}")).collect::<Vec<_>>().join(" | "), "---:|".repeat(k1s.len()));
+    let _ = writeln!(
+        md,
+        "Pair {a} → {b}; the dense ground truth with every image moved to a uniformly random vertex of its r-ring; denoised with k2 = {k2} and varying k1.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| r | noisy | {} |\n|---|---:|{}",
+        k1s.iter()
+            .map(|k| format!("k1 = {k}"))
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---:|".repeat(k1s.len())
+    );
     let mut series_k = Vec::new();
     let mut series_c = Vec::new();
     for r in [3usize, 4, 5] {
@@ -272,16 +387,49 @@ fn fig2_5() -> R<()> {
                 best = Some((k1, e));
             }
         }
-        let _ = writeln!(md, "| {r} | {:.4} | {} |", e0.mean, errs.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" | "));
-        series_k.push(xy(&format!("r = {r}"), &k1s.iter().map(|&k| k as f64).collect::<Vec<_>>(), &errs));
+        let _ = writeln!(
+            md,
+            "| {r} | {:.4} | {} |",
+            e0.mean,
+            errs.iter()
+                .map(|x| format!("{x:.4}"))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+        series_k.push(xy(
+            &format!("r = {r}"),
+            &k1s.iter().map(|&k| k as f64).collect::<Vec<_>>(),
+            &errs,
+        ));
         if let Some((k1, e)) = best {
-            series_c.push(Series::new(format!("r = {r}, denoised (k1 = {k1})"), e.curve));
+            series_c.push(Series::new(
+                format!("r = {r}, denoised (k1 = {k1})"),
+                e.curve,
+            ));
         }
         series_c.push(Series::new(format!("r = {r}, noisy"), e0.curve));
     }
-    write_plot("fig2_5_error_vs_k1", "Denoising r-ring noise: mean error vs k1 (k2 = 50)", "k1", "mean geodesic error", &series_k, false)?;
-    write_plot("fig2_5_curves", "Denoising r-ring noise, k1 = 130, k2 = 50", "geodesic error / sqrt(area)", "% correspondences", &series_c, true)?;
-    let _ = writeln!(md, "\nCommand: `cargo xtask repro fig2.5` ({:.0} s). ![](figures/fig2_5_error_vs_k1.svg) ![](figures/fig2_5_curves.svg)\n", t0.elapsed().as_secs_f64());
+    write_plot(
+        "fig2_5_error_vs_k1",
+        "Denoising r-ring noise: mean error vs k1 (k2 = 50)",
+        "k1",
+        "mean geodesic error",
+        &series_k,
+        false,
+    )?;
+    write_plot(
+        "fig2_5_curves",
+        "Denoising r-ring noise, k1 = 130, k2 = 50",
+        "geodesic error / sqrt(area)",
+        "% correspondences",
+        &series_c,
+        true,
+    )?;
+    let _ = writeln!(
+        md,
+        "\nCommand: `cargo xtask repro fig2.5` ({:.0} s). ![](figures/fig2_5_error_vs_k1.svg) ![](figures/fig2_5_curves.svg)\n",
+        t0.elapsed().as_secs_f64()
+    );
     write_section("22_fig2.5", &md)?;
     println!("{md}");
     Ok(())
@@ -315,7 +463,14 @@ fn fig2_9(args: &[&str]) -> R<()> {
                 distances: Some(&fields),
                 ..Default::default()
             };
-            let r = evaluate(&pair.source, &pair.target, &mp, &inputs, &EvalOptions::default()).map_err(s)?;
+            let r = evaluate(
+                &pair.source,
+                &pair.target,
+                &mp,
+                &inputs,
+                &EvalOptions::default(),
+            )
+            .map_err(s)?;
             let e = acc.entry(name).or_default();
             e.0.extend(r.geodesic_error.ok_or("no gt")?.per_row);
             e.1.push(r.conformal_distortion.median);
@@ -323,17 +478,37 @@ fn fig2_9(args: &[&str]) -> R<()> {
         };
         for &k1 in &ours_k1 {
             let c = functional_map_from_precise(&gt, &tu, &b1, &b2, k1, k2).map_err(s)?;
-            push(format!("DND precise, k1 = {k1}"), &deblur(&c, &b1, &b2, &tu, &DndOptions::default()).map_err(s)?.map)?;
+            push(
+                format!("DND precise, k1 = {k1}"),
+                &deblur(&c, &b1, &b2, &tu, &DndOptions::default())
+                    .map_err(s)?
+                    .map,
+            )?;
         }
         for &k1 in &nn_k1 {
             let c = functional_map_from_precise(&gt, &tu, &b1, &b2, k1, k2).map_err(s)?;
-            push(format!("vertex-to-vertex NN (eq. 2.4), k1 = {k1}"), &vertex_map_adjoint(&c, &b1, &b2, &tu).map_err(s)?.to_precise(&tu))?;
+            push(
+                format!("vertex-to-vertex NN (eq. 2.4), k1 = {k1}"),
+                &vertex_map_adjoint(&c, &b1, &b2, &tu)
+                    .map_err(s)?
+                    .to_precise(&tu),
+            )?;
         }
         for &k in &obcs_k {
             let c = functional_map_from_precise(&gt, &tu, &b1, &b2, k, k).map_err(s)?;
-            push(format!("OBCS12 (eq. 2.6), k1 = k2 = {k}"), &vertex_map_obcs12(&c, &b1, &b2, &tu).map_err(s)?.to_precise(&tu))?;
+            push(
+                format!("OBCS12 (eq. 2.6), k1 = k2 = {k}"),
+                &vertex_map_obcs12(&c, &b1, &b2, &tu)
+                    .map_err(s)?
+                    .to_precise(&tu),
+            )?;
         }
-        eprintln!("  fig2.9: {}/{} pairs, {:.0} s", i + 1, pairs.len(), t0.elapsed().as_secs_f64());
+        eprintln!(
+            "  fig2.9: {}/{} pairs, {:.0} s",
+            i + 1,
+            pairs.len(),
+            t0.elapsed().as_secs_f64()
+        );
     }
     let th = EvalOptions::default().geodesic.thresholds();
     let mean = |v: &[f64]| {
@@ -345,14 +520,29 @@ fn fig2_9(args: &[&str]) -> R<()> {
         w.sort_by(f64::total_cmp);
         w.get(w.len() / 2).copied().unwrap_or(f64::NAN)
     };
-    let mut md = String::from("## fig2.9: deblurring the ground truth on non-isometric FAUST pairs (k2 = 30)\n\n");
-    let _ = writeln!(md, "{} pairs of different subjects from `faust_5k/test_pairs.txt` (evenly spaced), ground-truth functional map C12 = Ψ1⁺ P12 Ψ2 with k2 = 30, recovered by each method at several k1; errors against the sparse true rows.\n", pairs.len());
-    let _ = writeln!(md, "| method | mean geodesic error | conformal distortion (median over pairs) |\n|---|---:|---:|");
+    let mut md = String::from(
+        "## fig2.9: deblurring the ground truth on non-isometric FAUST pairs (k2 = 30)\n\n",
+    );
+    let _ = writeln!(
+        md,
+        "{} pairs of different subjects from `faust_5k/test_pairs.txt` (evenly spaced), ground-truth functional map C12 = Ψ1⁺ P12 Ψ2 with k2 = 30, recovered by each method at several k1; errors against the sparse true rows.\n",
+        pairs.len()
+    );
+    let _ = writeln!(
+        md,
+        "| method | mean geodesic error | conformal distortion (median over pairs) |\n|---|---:|---:|"
+    );
     let mut best: std::collections::BTreeMap<&str, (String, f64)> = Default::default();
     for (name, (rows, conf)) in &acc {
         let m = mean(rows);
         let _ = writeln!(md, "| {name} | {m:.4} | {:.4} |", median(conf));
-        let fam = if name.starts_with("DND") { "DND" } else if name.starts_with("vertex") { "NN" } else { "OBCS12" };
+        let fam = if name.starts_with("DND") {
+            "DND"
+        } else if name.starts_with("vertex") {
+            "NN"
+        } else {
+            "OBCS12"
+        };
         if best.get(fam).is_none_or(|b| m < b.1) {
             best.insert(fam, (name.clone(), m));
         }
@@ -361,9 +551,27 @@ fn fig2_9(args: &[&str]) -> R<()> {
         .values()
         .map(|(name, _)| Series::new(name.clone(), Curve::cumulative(&acc[name].0, &th)))
         .collect();
-    write_plot("fig2_9_faust_deblur", "Deblurring the FAUST ground truth (k2 = 30), each method at its best k1", "geodesic error / sqrt(area)", "% correspondences", &series, true)?;
-    let _ = writeln!(md, "\nBest of each family: {}.\n", best.values().map(|(n, m)| format!("{n} ({m:.4})")).collect::<Vec<_>>().join("; "));
-    let _ = writeln!(md, "Command: `cargo xtask repro fig2.9` ({:.0} s). ![](figures/fig2_9_faust_deblur.svg)\n", t0.elapsed().as_secs_f64());
+    write_plot(
+        "fig2_9_faust_deblur",
+        "Deblurring the FAUST ground truth (k2 = 30), each method at its best k1",
+        "geodesic error / sqrt(area)",
+        "% correspondences",
+        &series,
+        true,
+    )?;
+    let _ = writeln!(
+        md,
+        "\nBest of each family: {}.\n",
+        best.values()
+            .map(|(n, m)| format!("{n} ({m:.4})"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    let _ = writeln!(
+        md,
+        "Command: `cargo xtask repro fig2.9` ({:.0} s). ![](figures/fig2_9_faust_deblur.svg)\n",
+        t0.elapsed().as_secs_f64()
+    );
     write_section("23_fig2.9", &md)?;
     println!("{md}");
     Ok(())
@@ -400,17 +608,41 @@ fn fig2_11() -> R<()> {
     let b2 = basis(&full, k2)?;
     let (fu, _) = full.scaled_to_unit_area();
     let c = functional_map_from_precise(&gt, &fu, &b1, &b2, k1, k2).map_err(s)?;
-    let precise = deblur(&c, &b1, &b2, &fu, &DndOptions::default()).map_err(s)?.map;
-    let vv = vertex_map_adjoint(&c, &b1, &b2, &fu).map_err(s)?.to_precise(&fu);
+    let precise = deblur(&c, &b1, &b2, &fu, &DndOptions::default())
+        .map_err(s)?
+        .map;
+    let vv = vertex_map_adjoint(&c, &b1, &b2, &fu)
+        .map_err(s)?
+        .to_precise(&fu);
     let conf = |m: &PreciseMap| -> R<(f64, f64)> {
-        let r = evaluate(&low, &full, &MapPoints::from_precise(m), &EvalInputs::default(), &EvalOptions::default()).map_err(s)?;
+        let r = evaluate(
+            &low,
+            &full,
+            &MapPoints::from_precise(m),
+            &EvalInputs::default(),
+            &EvalOptions::default(),
+        )
+        .map_err(s)?;
         Ok((r.conformal_distortion.mean, r.conformal_distortion.median))
     };
     let err = |m: &PreciseMap| -> f64 {
-        m.images(&full).iter().zip(gt.images(&full)).map(|(a, b)| d2(*a, b).sqrt()).sum::<f64>() / m.points.len() as f64 / full.total_area().sqrt()
+        m.images(&full)
+            .iter()
+            .zip(gt.images(&full))
+            .map(|(a, b)| d2(*a, b).sqrt())
+            .sum::<f64>()
+            / m.points.len() as f64
+            / full.total_area().sqrt()
     };
     let (cp, cv, cg) = (conf(&precise)?, conf(&vv)?, conf(&gt)?);
-    let mut ro = RenderOptions::new(420, 420, View::Custom { yaw: 90.0, pitch: 0.0 });
+    let mut ro = RenderOptions::new(
+        420,
+        420,
+        View::Custom {
+            yaw: 90.0,
+            pitch: 0.0,
+        },
+    );
     ro.frame = Frame::z_up();
     let mut tex = Checkerboard::default();
     tex.squares = 48.0;
@@ -420,13 +652,43 @@ fn fig2_11() -> R<()> {
             .write_png(figures().join(format!("fig2_11_{name}.png")))
             .map_err(s)?;
     }
-    let mut md = String::from("## fig2.11: tessellation invariance (TOSCA cat, 27,894-vertex original → its 5k remeshing)\n\n");
-    let _ = writeln!(md, "Source: `tosca_iso_5k/vtx_5k/cat0.off` ({} vertices); target: `tosca_full/cat0.off` ({} vertices), the same surface tessellated differently. Ground truth = closest point in R³ (mean residual {resid:.5} of √area). Ground-truth functional map with k1 = {k1}, k2 = {k2}, recovered as a precise map and as a vertex-to-vertex map.\n", low.n_vertices(), full.n_vertices());
-    let _ = writeln!(md, "| map | mean error vs ground truth (R³, ÷√area) | conformal distortion mean | median |\n|---|---:|---:|---:|");
-    let _ = writeln!(md, "| ground truth (closest point) | 0 | {:.4} | {:.4} |", cg.0, cg.1);
-    let _ = writeln!(md, "| DND precise | {:.5} | {:.4} | {:.4} |", err(&precise), cp.0, cp.1);
-    let _ = writeln!(md, "| vertex-to-vertex | {:.5} | {:.4} | {:.4} |", err(&vv), cv.0, cv.1);
-    let _ = writeln!(md, "\nTexture transfer (target | source): precise ![](figures/fig2_11_precise.png) vertex-to-vertex ![](figures/fig2_11_vertex.png)\n\nCommand: `cargo xtask repro fig2.11` ({:.0} s).\n", t0.elapsed().as_secs_f64());
+    let mut md = String::from(
+        "## fig2.11: tessellation invariance (TOSCA cat, 27,894-vertex original → its 5k remeshing)\n\n",
+    );
+    let _ = writeln!(
+        md,
+        "Source: `tosca_iso_5k/vtx_5k/cat0.off` ({} vertices); target: `tosca_full/cat0.off` ({} vertices), the same surface tessellated differently. Ground truth = closest point in R³ (mean residual {resid:.5} of √area). Ground-truth functional map with k1 = {k1}, k2 = {k2}, recovered as a precise map and as a vertex-to-vertex map.\n",
+        low.n_vertices(),
+        full.n_vertices()
+    );
+    let _ = writeln!(
+        md,
+        "| map | mean error vs ground truth (R³, ÷√area) | conformal distortion mean | median |\n|---|---:|---:|---:|"
+    );
+    let _ = writeln!(
+        md,
+        "| ground truth (closest point) | 0 | {:.4} | {:.4} |",
+        cg.0, cg.1
+    );
+    let _ = writeln!(
+        md,
+        "| DND precise | {:.5} | {:.4} | {:.4} |",
+        err(&precise),
+        cp.0,
+        cp.1
+    );
+    let _ = writeln!(
+        md,
+        "| vertex-to-vertex | {:.5} | {:.4} | {:.4} |",
+        err(&vv),
+        cv.0,
+        cv.1
+    );
+    let _ = writeln!(
+        md,
+        "\nTexture transfer (target | source): precise ![](figures/fig2_11_precise.png) vertex-to-vertex ![](figures/fig2_11_vertex.png)\n\nCommand: `cargo xtask repro fig2.11` ({:.0} s).\n",
+        t0.elapsed().as_secs_f64()
+    );
     write_section("24_fig2.11", &md)?;
     println!("{md}");
     Ok(())
@@ -443,11 +705,21 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
             "--pairs" => n_pairs = it.next().and_then(|x| x.parse().ok()).ok_or("--pairs N")?,
             "--k1" => k1 = it.next().and_then(|x| x.parse().ok()).ok_or("--k1 K")?,
             "--k2" => k2 = it.next().and_then(|x| x.parse().ok()).ok_or("--k2 K")?,
-            _ => return Err("usage: cargo xtask repro sec2.3.2 [--pairs N] [--k1 K] [--k2 K]".into()),
+            _ => {
+                return Err(
+                    "usage: cargo xtask repro sec2.3.2 [--pairs N] [--k1 K] [--k2 K]".into(),
+                );
+            }
         }
     }
-    let pairs = spread(&read_test_pairs(DatasetPaths::new(&root, Dataset::ToscaNoniso5k).test_pairs()).map_err(s)?, n_pairs);
-    let mut acc: std::collections::BTreeMap<&str, (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> = Default::default();
+    let pairs = spread(
+        &read_test_pairs(DatasetPaths::new(&root, Dataset::ToscaNoniso5k).test_pairs())
+            .map_err(s)?,
+        n_pairs,
+    );
+    // Per method: error rows, symmetric error rows, per-pair conformal medians, coverages.
+    type Acc = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+    let mut acc: std::collections::BTreeMap<&str, Acc> = Default::default();
     for (i, (a, b)) in pairs.iter().enumerate() {
         let pair = load_pair(Dataset::ToscaNoniso5k, a, b)?;
         let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
@@ -456,16 +728,47 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
         let b2 = basis(&pair.target, k2)?;
         let rows = |m: &str| -> R<PreciseMap> {
             let r = pair.load_map_rows(m).map_err(s)?;
-            Ok(VertexMap { targets: r.iter().map(|x| x.unwrap_or(0)).collect() }.to_precise(&pair.target))
+            Ok(VertexMap {
+                targets: r.iter().map(|x| x.unwrap_or(0)).collect(),
+            }
+            .to_precise(&pair.target))
         };
         let bim = rows("BIM")?;
-        let den = denoise(&bim, &b1, &b2, &tu, k1, k2, &DndOptions::default()).map_err(s)?.map;
-        let den_icp = denoise(&bim, &b1, &b2, &tu, k1, k2, &DndOptions::default().with_icp(5).with_icp_orthogonal(false)).map_err(s)?.map;
+        let den = denoise(&bim, &b1, &b2, &tu, k1, k2, &DndOptions::default())
+            .map_err(s)?
+            .map;
+        let den_icp = denoise(
+            &bim,
+            &b1,
+            &b2,
+            &tu,
+            k1,
+            k2,
+            &DndOptions::default().with_icp(5).with_icp_orthogonal(false),
+        )
+        .map_err(s)?
+        .map;
         let bc = rows("WKSini_direct_BCICP")?;
-        for (name, m) in [("BIM (published)", &bim), ("BIM + DND denoise", &den), ("BIM + DND denoise + 5 ICP", &den_icp), ("WKSini_direct_BCICP (published)", &bc)] {
+        for (name, m) in [
+            ("BIM (published)", &bim),
+            ("BIM + DND denoise", &den),
+            ("BIM + DND denoise + 5 ICP", &den_icp),
+            ("WKSini_direct_BCICP (published)", &bc),
+        ] {
             let mp = MapPoints::from_precise(m);
-            let inputs = EvalInputs { ground_truth: Some(&pair.ground_truth), distances: Some(&fields), ..Default::default() };
-            let r = evaluate(&pair.source, &pair.target, &mp, &inputs, &EvalOptions::default()).map_err(s)?;
+            let inputs = EvalInputs {
+                ground_truth: Some(&pair.ground_truth),
+                distances: Some(&fields),
+                ..Default::default()
+            };
+            let r = evaluate(
+                &pair.source,
+                &pair.target,
+                &mp,
+                &inputs,
+                &EvalOptions::default(),
+            )
+            .map_err(s)?;
             let g = r.geodesic_error.ok_or("gt")?;
             let e = acc.entry(name).or_default();
             e.0.extend(g.per_row);
@@ -474,7 +777,12 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
             e.3.push(r.coverage);
         }
         if (i + 1) % 5 == 0 || i + 1 == pairs.len() {
-            eprintln!("  sec2.3.2: {}/{} pairs, {:.0} s", i + 1, pairs.len(), t0.elapsed().as_secs_f64());
+            eprintln!(
+                "  sec2.3.2: {}/{} pairs, {:.0} s",
+                i + 1,
+                pairs.len(),
+                t0.elapsed().as_secs_f64()
+            );
         }
     }
     let th = EvalOptions::default().geodesic.thresholds();
@@ -487,18 +795,167 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
         w.sort_by(f64::total_cmp);
         w.get(w.len() / 2).copied().unwrap_or(f64::NAN)
     };
-    let mut md = String::from("## sec2.3.2: denoising the published BIM maps (tosca_noniso_5k)\n\n");
-    let _ = writeln!(md, "{} test pairs; DND denoising with k1 = {k1}, k2 = {k2} (and with 5 unconstrained ICP steps), beside the published BCICP refinement.\n", pairs.len());
-    let _ = writeln!(md, "| map | geodesic_error.mean | geodesic_error.sym_mean | conformal distortion (median over pairs of per-pair medians) | coverage |\n|---|---:|---:|---:|---:|");
+    let mut md =
+        String::from("## sec2.3.2: denoising the published BIM maps (tosca_noniso_5k)\n\n");
+    let _ = writeln!(
+        md,
+        "{} test pairs; DND denoising with k1 = {k1}, k2 = {k2} (and with 5 unconstrained ICP steps), beside the published BCICP refinement.\n",
+        pairs.len()
+    );
+    let _ = writeln!(
+        md,
+        "| map | geodesic_error.mean | geodesic_error.sym_mean | conformal distortion (median over pairs of per-pair medians) | coverage |\n|---|---:|---:|---:|---:|"
+    );
     let mut series = Vec::new();
     for (name, (r, sy, c, cov)) in &acc {
-        let _ = writeln!(md, "| {name} | {:.4} | {:.4} | {:.4} | {:.4} |", mean(r), mean(sy), median(c), mean(cov));
+        let _ = writeln!(
+            md,
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            mean(r),
+            mean(sy),
+            median(c),
+            mean(cov)
+        );
         series.push(Series::new(*name, Curve::cumulative(sy, &th)));
     }
-    write_plot("sec2_3_2_bim_denoise", "Denoising BIM on TOSCA non-isometric pairs (symmetry-aware)", "geodesic error / sqrt(area)", "% correspondences", &series, true)?;
-    let _ = writeln!(md, "\nCommand: `cargo xtask repro sec2.3.2` ({:.0} s). ![](figures/sec2_3_2_bim_denoise.svg)\n", t0.elapsed().as_secs_f64());
+    write_plot(
+        "sec2_3_2_bim_denoise",
+        "Denoising BIM on TOSCA non-isometric pairs (symmetry-aware)",
+        "geodesic error / sqrt(area)",
+        "% correspondences",
+        &series,
+        true,
+    )?;
+    let _ = writeln!(
+        md,
+        "\nCommand: `cargo xtask repro sec2.3.2` ({:.0} s). ![](figures/sec2_3_2_bim_denoise.svg)\n",
+        t0.elapsed().as_secs_f64()
+    );
     write_section("25_sec2.3.2", &md)?;
     println!("{md}");
     let _ = Mat::<f64>::zeros(0, 0);
+    Ok(())
+}
+
+fn concat(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
+        if j < a.ncols() {
+            a[(i, j)]
+        } else {
+            b[(i, j - a.ncols())]
+        }
+    })
+}
+
+/// Heads (Max Planck → David, 7 landmarks): functional map from WKS + landmark WKM (§2.3.1),
+/// recovered by OBCS12 + ICP and by DND + ICP; no dense ground truth exists, so the figures are
+/// the conformal distortion and the geodesic error at the landmarks (leave-none-out: the
+/// landmarks were inputs).
+fn heads() -> R<()> {
+    use noniso_mesh::io::maps::read_landmarks;
+    use noniso_spectral::descriptors::{WksOptions, landmark_wkm, wks};
+    use noniso_spectral::fmap::{FmapEstimateOptions, estimate_from_descriptors};
+    let t0 = Instant::now();
+    let root = crate::data::data_root();
+    let m1 = crate::suite::load(&root, "heads/maxplanck.off")?;
+    let m2 = crate::suite::load(&root, "heads/david.off")?;
+    let lm =
+        read_landmarks(root.join("heads/landmarks.txt"), false, Some((&m1, &m2))).map_err(s)?;
+    let (u2, _) = m2.scaled_to_unit_area();
+    let k = 20;
+    let b1 = basis(&m1, k)?;
+    let b2 = basis(&m2, k)?;
+    let l1: Vec<usize> = lm.iter().map(|p| p.0 as usize).collect();
+    let l2: Vec<usize> = lm.iter().map(|p| p.1 as usize).collect();
+    let wo = WksOptions::default();
+    let d1 = concat(&wks(&b1, &wo), &landmark_wkm(&b1, &l1, &wo));
+    let d2 = concat(&wks(&b2, &wo), &landmark_wkm(&b2, &l2, &wo));
+    let fm = estimate_from_descriptors(
+        &b1,
+        &b2,
+        d1.as_ref(),
+        d2.as_ref(),
+        &FmapEstimateOptions::default(),
+    )
+    .map_err(s)?;
+    let icp = 5;
+    // Original: OBCS12 nearest neighbour inside the orthonormal ICP.
+    let mut c = fm.c12.clone();
+    let mut orig = vertex_map_obcs12(&c, &b1, &b2, &u2)
+        .map_err(s)?
+        .to_precise(&u2);
+    for _ in 0..icp {
+        c = noniso_refine::dnd::orthonormalize(
+            &functional_map_from_precise(&orig, &u2, &b1, &b2, k, k).map_err(s)?,
+        )
+        .map_err(s)?;
+        orig = vertex_map_obcs12(&c, &b1, &b2, &u2)
+            .map_err(s)?
+            .to_precise(&u2);
+    }
+    let dnd = deblur(&fm.c12, &b1, &b2, &u2, &DndOptions::default().with_icp(icp)).map_err(s)?;
+    let gt = GroundTruth::sparse(
+        l1.iter().map(|&x| x as u32).collect(),
+        l2.iter().map(|&x| x as u32).collect(),
+    )
+    .map_err(s)?;
+    let mut md = String::from(
+        "## heads: functional map from 7 landmarks, OBCS12 + ICP vs DND + ICP (cf. Fig. 2.7)\n\n",
+    );
+    let _ = writeln!(
+        md,
+        "Max Planck ({} vertices) → David ({} vertices), `heads/landmarks.txt` (0-based). C12 ({k}×{k}) from WKS + landmark wave kernel maps with descriptor preservation and Laplacian commutativity, then {icp} ICP iterations with each recovery. No dense ground truth: the landmark error uses the 7 input landmarks.\n",
+        m1.n_vertices(),
+        m2.n_vertices()
+    );
+    let _ = writeln!(
+        md,
+        "| recovery | landmark geodesic error (mean, ÷√area) | conformal distortion median | mean | coverage |\n|---|---:|---:|---:|---:|"
+    );
+    let mut ro = RenderOptions::new(
+        420,
+        420,
+        View::Custom {
+            yaw: 180.0,
+            pitch: 0.0,
+        },
+    );
+    ro.frame = Frame::default();
+    for (name, file, m) in [
+        ("OBCS12 + ICP (vertex map)", "heads_obcs12_icp.png", &orig),
+        ("DND + ICP (precise map)", "heads_dnd_icp.png", &dnd.map),
+    ] {
+        let inputs = EvalInputs {
+            ground_truth: Some(&gt),
+            ..Default::default()
+        };
+        let r = evaluate(
+            &m1,
+            &m2,
+            &MapPoints::from_precise(m),
+            &inputs,
+            &EvalOptions::default(),
+        )
+        .map_err(s)?;
+        let _ = writeln!(
+            md,
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.3} |",
+            r.geodesic_error.map(|g| g.mean).unwrap_or(f64::NAN),
+            r.conformal_distortion.median,
+            r.conformal_distortion.mean,
+            r.coverage
+        );
+        texture_transfer_image(m, &m1, &m2, &Checkerboard::default(), &ro)
+            .map_err(s)?
+            .write_png(figures().join(file))
+            .map_err(s)?;
+    }
+    let _ = writeln!(
+        md,
+        "\nTexture transfer (David | Max Planck): OBCS12 ![](figures/heads_obcs12_icp.png) DND ![](figures/heads_dnd_icp.png)\n\nCommand: `cargo xtask repro heads` ({:.0} s).\n",
+        t0.elapsed().as_secs_f64()
+    );
+    write_section("26_heads", &md)?;
+    println!("{md}");
     Ok(())
 }

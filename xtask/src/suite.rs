@@ -170,11 +170,15 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     }
     let root = crate::data::data_root();
     if !root.is_dir() {
-        return Err(format!("data directory {} not found (set NONISO_DATA)", root.display()));
+        return Err(format!(
+            "data directory {} not found (set NONISO_DATA)",
+            root.display()
+        ));
     }
     let floors_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("suite_floors.json");
     let floors: BTreeMap<String, Floor> = serde_json::from_str(
-        &std::fs::read_to_string(&floors_path).map_err(|e| format!("{}: {e}", floors_path.display()))?,
+        &std::fs::read_to_string(&floors_path)
+            .map_err(|e| format!("{}: {e}", floors_path.display()))?,
     )
     .map_err(|e| format!("{}: {e}", floors_path.display()))?;
     let mut failures = Vec::new();
@@ -196,7 +200,10 @@ pub fn run(args: &[&str]) -> Result<(), String> {
                 continue;
             }
         };
-        for f in figs.iter().chain(std::iter::once(&Figure::timing("total_s", t.elapsed().as_secs_f64()))) {
+        for f in figs.iter().chain(std::iter::once(&Figure::timing(
+            "total_s",
+            t.elapsed().as_secs_f64(),
+        ))) {
             let key = format!("{}/{}", e.name, f.name);
             let (floor_s, status) = match (f.is_timing, floors.get(&key)) {
                 (true, _) => ("—".to_string(), "timing".to_string()),
@@ -211,12 +218,21 @@ pub fn run(args: &[&str]) -> Result<(), String> {
                             Better::Higher => f.value >= fl.floor,
                         };
                     if !ok {
-                        failures.push(format!("{key}: {} is worse than its floor {}", f.value, fl.floor));
+                        failures.push(format!(
+                            "{key}: {} is worse than its floor {}",
+                            f.value, fl.floor
+                        ));
                     }
-                    (format!("{:.6}", fl.floor), if ok { "ok".into() } else { "WORSE".into() })
+                    (
+                        format!("{:.6}", fl.floor),
+                        if ok { "ok".into() } else { "WORSE".into() },
+                    )
                 }
             };
-            println!("| {} | {} | {:.6} | {floor_s} | {status} |", e.name, f.name, f.value);
+            println!(
+                "| {} | {} | {:.6} | {floor_s} | {status} |",
+                e.name, f.name, f.value
+            );
         }
     }
     if failures.is_empty() {
@@ -230,14 +246,27 @@ pub fn run(args: &[&str]) -> Result<(), String> {
 /// (readers with their index bases, FMM geodesic error, distortion).
 fn published_tosca_noniso(root: &Path) -> Result<Vec<Figure>, String> {
     use noniso_eval::{Dataset, DatasetPaths, EvalOptions, benchmark_pairs, read_test_pairs};
-    let pairs = read_test_pairs(DatasetPaths::new(root, Dataset::ToscaNoniso5k).test_pairs()).map_err(|e| e.to_string())?;
-    let t = Instant::now();
-    let sums = benchmark_pairs(root, Dataset::ToscaNoniso5k, &pairs[..3], Some(&["BIM", "WKSini_direct_BCICP"]), &EvalOptions::default())
+    let pairs = read_test_pairs(DatasetPaths::new(root, Dataset::ToscaNoniso5k).test_pairs())
         .map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    let sums = benchmark_pairs(
+        root,
+        Dataset::ToscaNoniso5k,
+        &pairs[..3],
+        Some(&["BIM", "WKSini_direct_BCICP"]),
+        &EvalOptions::default(),
+    )
+    .map_err(|e| e.to_string())?;
     let mut out = Vec::new();
     for s in &sums {
-        out.push(Figure::accuracy(&format!("{}_mean", s.method), s.geodesic_error.mean));
-        out.push(Figure::accuracy(&format!("{}_sym_mean", s.method), s.geodesic_error.sym_mean.unwrap_or(f64::NAN)));
+        out.push(Figure::accuracy(
+            &format!("{}_mean", s.method),
+            s.geodesic_error.mean,
+        ));
+        out.push(Figure::accuracy(
+            &format!("{}_sym_mean", s.method),
+            s.geodesic_error.sym_mean.unwrap_or(f64::NAN),
+        ));
     }
     out.push(Figure::timing("eval_s", t.elapsed().as_secs_f64()));
     Ok(out)
@@ -253,10 +282,13 @@ fn unit_basis(m: &TriMesh, k: usize) -> Result<noniso_spectral::LaplaceBasis, St
 /// DND deblurring of the (densified) FAUST ground truth on one non-isometric pair, k1 = 60,
 /// k2 = 50: geodesic error of the precise map and of the vertex-to-vertex recovery.
 fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_eval::{Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate};
+    use noniso_eval::{
+        Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate,
+    };
     use noniso_refine::dnd::{DndOptions, deblur};
     use noniso_refine::fmap::{functional_map_from_precise, vertex_map_adjoint};
-    let pair = Pair::load(root, Dataset::Faust5k, "tr_reg_010", "tr_reg_001").map_err(|e| e.to_string())?;
+    let pair = Pair::load(root, Dataset::Faust5k, "tr_reg_010", "tr_reg_001")
+        .map_err(|e| e.to_string())?;
     let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
     let gt = crate::repro_dnd::dense_gt(&pair.source, &pair.ground_truth).to_precise(&pair.target);
     let (tu, _) = pair.target.scaled_to_unit_area();
@@ -266,11 +298,27 @@ fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
     let t = Instant::now();
     let precise = deblur(&c, &b1, &b2, &tu, &DndOptions::default()).map_err(|e| e.to_string())?;
     let t_dnd = t.elapsed().as_secs_f64();
-    let vv = vertex_map_adjoint(&c, &b1, &b2, &tu).map_err(|e| e.to_string())?.to_precise(&tu);
+    let vv = vertex_map_adjoint(&c, &b1, &b2, &tu)
+        .map_err(|e| e.to_string())?
+        .to_precise(&tu);
     let ev = |m: &noniso_mesh::PreciseMap| -> Result<(f64, f64), String> {
-        let inputs = EvalInputs { ground_truth: Some(&pair.ground_truth), distances: Some(&fields), ..Default::default() };
-        let r = evaluate(&pair.source, &pair.target, &MapPoints::from_precise(m), &inputs, &EvalOptions::default()).map_err(|e| e.to_string())?;
-        Ok((r.geodesic_error.map(|g| g.mean).unwrap_or(f64::NAN), r.conformal_distortion.median))
+        let inputs = EvalInputs {
+            ground_truth: Some(&pair.ground_truth),
+            distances: Some(&fields),
+            ..Default::default()
+        };
+        let r = evaluate(
+            &pair.source,
+            &pair.target,
+            &MapPoints::from_precise(m),
+            &inputs,
+            &EvalOptions::default(),
+        )
+        .map_err(|e| e.to_string())?;
+        Ok((
+            r.geodesic_error.map(|g| g.mean).unwrap_or(f64::NAN),
+            r.conformal_distortion.median,
+        ))
     };
     let (ep, cp) = ev(&precise.map)?;
     let (evv, cvv) = ev(&vv)?;
@@ -279,27 +327,57 @@ fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
         Figure::accuracy("precise_conformal_median", cp),
         Figure::accuracy("vertex_geodesic_error_mean", evv),
         Figure::accuracy("vertex_conformal_median", cvv),
-        Figure::accuracy("fraction_faces_examined", precise.info.projection.map(|s| s.fraction_faces_examined).unwrap_or(f64::NAN)),
+        Figure::accuracy(
+            "fraction_faces_examined",
+            precise
+                .info
+                .projection
+                .map(|s| s.fraction_faces_examined)
+                .unwrap_or(f64::NAN),
+        ),
         Figure::timing("dnd_s", t_dnd),
     ])
 }
 
 /// DND denoising of the published BIM map on the first tosca_noniso pair (k1 = 60, k2 = 50).
 fn dnd_bim_denoise(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_eval::{Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate};
+    use noniso_eval::{
+        Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate,
+    };
     use noniso_refine::dnd::{DndOptions, denoise};
-    let pair = Pair::load(root, Dataset::ToscaNoniso5k, "8_gorilla_01", "8_man_01").map_err(|e| e.to_string())?;
+    let pair = Pair::load(root, Dataset::ToscaNoniso5k, "8_gorilla_01", "8_man_01")
+        .map_err(|e| e.to_string())?;
     let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
     let (tu, _) = pair.target.scaled_to_unit_area();
     let b1 = unit_basis(&pair.source, 60)?;
     let b2 = unit_basis(&pair.target, 50)?;
     let rows = pair.load_map_rows("BIM").map_err(|e| e.to_string())?;
-    let bim = noniso_mesh::VertexMap { targets: rows.iter().map(|r| r.unwrap_or(0)).collect() }.to_precise(&pair.target);
-    let den = denoise(&bim, &b1, &b2, &tu, 60, 50, &DndOptions::default()).map_err(|e| e.to_string())?;
+    let bim = noniso_mesh::VertexMap {
+        targets: rows.iter().map(|r| r.unwrap_or(0)).collect(),
+    }
+    .to_precise(&pair.target);
+    let den =
+        denoise(&bim, &b1, &b2, &tu, 60, 50, &DndOptions::default()).map_err(|e| e.to_string())?;
     let ev = |m: &noniso_mesh::PreciseMap| -> Result<(f64, f64), String> {
-        let inputs = EvalInputs { ground_truth: Some(&pair.ground_truth), distances: Some(&fields), ..Default::default() };
-        let r = evaluate(&pair.source, &pair.target, &MapPoints::from_precise(m), &inputs, &EvalOptions::default()).map_err(|e| e.to_string())?;
-        Ok((r.geodesic_error.and_then(|g| g.sym_mean).unwrap_or(f64::NAN), r.conformal_distortion.median))
+        let inputs = EvalInputs {
+            ground_truth: Some(&pair.ground_truth),
+            distances: Some(&fields),
+            ..Default::default()
+        };
+        let r = evaluate(
+            &pair.source,
+            &pair.target,
+            &MapPoints::from_precise(m),
+            &inputs,
+            &EvalOptions::default(),
+        )
+        .map_err(|e| e.to_string())?;
+        Ok((
+            r.geodesic_error
+                .and_then(|g| g.sym_mean)
+                .unwrap_or(f64::NAN),
+            r.conformal_distortion.median,
+        ))
     };
     let (e0, c0) = ev(&bim)?;
     let (e1, c1) = ev(&den.map)?;

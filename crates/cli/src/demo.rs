@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use faer::Mat;
 use noniso_eval::{
-    EvalInputs, EvalOptions, GroundTruth, MapPoints, PlotOptions, Series, evaluate, write_curves_png,
-    write_curves_svg,
+    EvalInputs, EvalOptions, GroundTruth, MapPoints, PlotOptions, Series, evaluate,
+    write_curves_png, write_curves_svg,
 };
 use noniso_mesh::fixtures;
 use noniso_mesh::io::{atomic_write, maps, write_mesh};
@@ -51,7 +51,13 @@ pub struct Args {
 }
 
 /// One ICP loop of the original method: OBCS12 nearest neighbour ↔ orthonormal C12.
-fn obcs12_icp(c0: &Mat<f64>, b1: &LaplaceBasis, b2: &LaplaceBasis, tgt: &TriMesh, iters: usize) -> Result<PreciseMap, CliError> {
+fn obcs12_icp(
+    c0: &Mat<f64>,
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    tgt: &TriMesh,
+    iters: usize,
+) -> Result<PreciseMap, CliError> {
     let k = c0.nrows();
     let mut c = c0.clone();
     let mut map = vertex_map_obcs12(&c, b1, b2, tgt)?.to_precise(tgt);
@@ -80,7 +86,10 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     // 2. Landmarks: farthest-point samples on the source, their true images on the target.
     pb.set_message("landmarks");
     let lm_src = farthest_point_sampling(&src, a.landmarks, 0, SamplingMetric::Geodesic);
-    let lm_tgt: Vec<u32> = lm_src.iter().map(|&v| gt.points[v as usize].nearest_corner_vertex(&tgt)).collect();
+    let lm_tgt: Vec<u32> = lm_src
+        .iter()
+        .map(|&v| gt.points[v as usize].nearest_corner_vertex(&tgt))
+        .collect();
     let mut lm_text = String::from("# source_vertex target_vertex (0-based)\n");
     for (s, t) in lm_src.iter().zip(&lm_tgt) {
         let _ = writeln!(lm_text, "{s} {t}");
@@ -102,7 +111,13 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let li2: Vec<usize> = lm_tgt.iter().map(|&v| v as usize).collect();
     let d1 = concat(&wks(&s1, &wo), &landmark_wkm(&s1, &li1, &wo));
     let d2 = concat(&wks(&s2, &wo), &landmark_wkm(&s2, &li2, &wo));
-    let fm = estimate_from_descriptors(&s1, &s2, d1.as_ref(), d2.as_ref(), &FmapEstimateOptions::default())?;
+    let fm = estimate_from_descriptors(
+        &s1,
+        &s2,
+        d1.as_ref(),
+        d2.as_ref(),
+        &FmapEstimateOptions::default(),
+    )?;
     write_fmap(&a.out.join("C12.npy"), &fm.c12)?;
     pb.inc(1);
     // 4. Recoveries.
@@ -112,11 +127,21 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let t_orig = t.elapsed().as_secs_f64();
     // DND: the same ICP refinement of C12 (k × k), then deblurring with k1 = 2k source functions.
     let t = Instant::now();
-    let icp = deblur(&fm.c12, &s1, &s2, &tgt, &DndOptions::default().with_icp(a.icp))?;
+    let icp = deblur(
+        &fm.c12,
+        &s1,
+        &s2,
+        &tgt,
+        &DndOptions::default().with_icp(a.icp),
+    )?;
     let c_big = functional_map_from_precise(&icp.map, &tgt, &b1, &b2, k1_dnd, a.k)?;
     let dnd = deblur(&c_big, &b1, &b2, &tgt, &DndOptions::default())?;
     let t_dnd = t.elapsed().as_secs_f64();
-    maps::write_vertex_map(a.out.join("map_obcs12_icp.vmap"), &orig.to_vertex_map(&tgt), false)?;
+    maps::write_vertex_map(
+        a.out.join("map_obcs12_icp.vmap"),
+        &orig.to_vertex_map(&tgt),
+        false,
+    )?;
     maps::write_precise_map(a.out.join("map_dnd_icp.precise"), &dnd.map, &tgt)?;
     pb.inc(1);
     // 5. Evaluation against the exact ground truth (dense, rounded to target vertices).
@@ -126,14 +151,36 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         ground_truth: Some(&gtv),
         ..Default::default()
     };
-    let e_gt = evaluate(&src, &tgt, &MapPoints::from_precise(&gt), &inputs, &EvalOptions::default())?;
-    let e_orig = evaluate(&src, &tgt, &MapPoints::from_precise(&orig), &inputs, &EvalOptions::default())?;
-    let e_dnd = evaluate(&src, &tgt, &MapPoints::from_precise(&dnd.map), &inputs, &EvalOptions::default())?;
+    let e_gt = evaluate(
+        &src,
+        &tgt,
+        &MapPoints::from_precise(&gt),
+        &inputs,
+        &EvalOptions::default(),
+    )?;
+    let e_orig = evaluate(
+        &src,
+        &tgt,
+        &MapPoints::from_precise(&orig),
+        &inputs,
+        &EvalOptions::default(),
+    )?;
+    let e_dnd = evaluate(
+        &src,
+        &tgt,
+        &MapPoints::from_precise(&dnd.map),
+        &inputs,
+        &EvalOptions::default(),
+    )?;
     let curve = |r: &noniso_eval::EvalReport| r.geodesic_error.as_ref().map(|g| g.curve.clone());
-    let series: Vec<Series> = [("ground truth", &e_gt), ("OBCS12 + ICP", &e_orig), ("DND + ICP", &e_dnd)]
-        .iter()
-        .filter_map(|(n, r)| curve(r).map(|c| Series::new(*n, c)))
-        .collect();
+    let series: Vec<Series> = [
+        ("ground truth", &e_gt),
+        ("OBCS12 + ICP", &e_orig),
+        ("DND + ICP", &e_dnd),
+    ]
+    .iter()
+    .filter_map(|(n, r)| curve(r).map(|c| Series::new(*n, c)))
+    .collect();
     let mut po = PlotOptions::default();
     po.title = "Demo: geodesic error of the recovered maps".into();
     write_curves_svg(a.out.join("error_curves.svg"), &series, &po)?;
@@ -141,14 +188,29 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     pb.inc(1);
     // 6. Renders.
     pb.set_message("render");
-    let ro = RenderOptions::new(480, 480, View::Custom { yaw: 30.0, pitch: 20.0 });
+    let ro = RenderOptions::new(
+        480,
+        480,
+        View::Custom {
+            yaw: 30.0,
+            pitch: 20.0,
+        },
+    );
     let tex = Checkerboard::default();
-    texture_transfer_image(&orig, &src, &tgt, &tex, &ro)?.write_png(a.out.join("transfer_obcs12_icp.png"))?;
-    texture_transfer_image(&dnd.map, &src, &tgt, &tex, &ro)?.write_png(a.out.join("transfer_dnd_icp.png"))?;
-    texture_transfer_image(&gt, &src, &tgt, &tex, &ro)?.write_png(a.out.join("transfer_ground_truth.png"))?;
+    texture_transfer_image(&orig, &src, &tgt, &tex, &ro)?
+        .write_png(a.out.join("transfer_obcs12_icp.png"))?;
+    texture_transfer_image(&dnd.map, &src, &tgt, &tex, &ro)?
+        .write_png(a.out.join("transfer_dnd_icp.png"))?;
+    texture_transfer_image(&gt, &src, &tgt, &tex, &ro)?
+        .write_png(a.out.join("transfer_ground_truth.png"))?;
     pb.inc(1);
     pb.finish_and_clear();
-    let g = |r: &noniso_eval::EvalReport| r.geodesic_error.as_ref().map(|g| g.mean).unwrap_or(f64::NAN);
+    let g = |r: &noniso_eval::EvalReport| {
+        r.geodesic_error
+            .as_ref()
+            .map(|g| g.mean)
+            .unwrap_or(f64::NAN)
+    };
     let total = t0.elapsed().as_secs_f64();
     let mut md = String::new();
     let _ = writeln!(md, "# noniso demo report\n");
@@ -161,8 +223,15 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         k = a.k,
         icp = a.icp
     );
-    let _ = writeln!(md, "| map | geodesic_error.mean (÷√area) | conformal_distortion.median | conformal_distortion.mean | coverage | time (s) |\n|---|---:|---:|---:|---:|---:|");
-    for (name, r, t) in [("ground truth (exact, precise)", &e_gt, 0.0), ("OBCS12 + ICP (vertex map)", &e_orig, t_orig), ("DND + ICP (precise map)", &e_dnd, t_dnd)] {
+    let _ = writeln!(
+        md,
+        "| map | geodesic_error.mean (÷√area) | conformal_distortion.median | conformal_distortion.mean | coverage | time (s) |\n|---|---:|---:|---:|---:|---:|"
+    );
+    for (name, r, t) in [
+        ("ground truth (exact, precise)", &e_gt, 0.0),
+        ("OBCS12 + ICP (vertex map)", &e_orig, t_orig),
+        ("DND + ICP (precise map)", &e_dnd, t_dnd),
+    ] {
         let _ = writeln!(
             md,
             "| {name} | {:.4} | {:.4} | {:.4} | {:.3} | {t:.2} |",
@@ -172,10 +241,19 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
             r.coverage
         );
     }
-    let _ = writeln!(md, "\nThe ground truth row is not exactly 0 because errors are measured against the ground truth rounded to target vertices.\n");
-    let _ = writeln!(md, "Files: `source.off`, `target.off`, `landmarks.txt`, `C12.npy`, `ground_truth.precise`, `map_obcs12_icp.vmap`, `map_dnd_icp.precise`, `error_curves.svg`, `transfer_*.png` (target | source, texture pulled back through the map).\n");
+    let _ = writeln!(
+        md,
+        "\nThe ground truth row is not exactly 0 because errors are measured against the ground truth rounded to target vertices.\n"
+    );
+    let _ = writeln!(
+        md,
+        "Files: `source.off`, `target.off`, `landmarks.txt`, `C12.npy`, `ground_truth.precise`, `map_obcs12_icp.vmap`, `map_dnd_icp.precise`, `error_curves.svg`, `transfer_*.png` (target | source, texture pulled back through the map).\n"
+    );
     let _ = writeln!(md, "Timings: bases {t_basis:.2} s, total {total:.2} s.\n");
-    let _ = writeln!(md, "![](transfer_obcs12_icp.png)\n![](transfer_dnd_icp.png)\n![](error_curves.svg)");
+    let _ = writeln!(
+        md,
+        "![](transfer_obcs12_icp.png)\n![](transfer_dnd_icp.png)\n![](error_curves.svg)"
+    );
     atomic_write(&a.out.join("report.md"), md.as_bytes())?;
     let out = json!({
         "output_dir": a.out.display().to_string(),
@@ -197,5 +275,11 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
 }
 
 fn concat(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| if j < a.ncols() { a[(i, j)] } else { b[(i, j - a.ncols())] })
+    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
+        if j < a.ncols() {
+            a[(i, j)]
+        } else {
+            b[(i, j - a.ncols())]
+        }
+    })
 }

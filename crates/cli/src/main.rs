@@ -6,6 +6,7 @@ mod common;
 mod demo;
 mod dnd;
 mod eval;
+mod fmap;
 mod info;
 mod util;
 
@@ -30,6 +31,8 @@ enum Command {
     Demo(demo::Args),
     /// Laplace–Beltrami eigenpairs as .npz (evals, evecs, mass).
     Basis(basis::Args),
+    /// Functional map C12 from landmarks (WKS + landmark WKM descriptors) or from a pointwise map.
+    Fmap(fmap::Args),
     /// Functional map -> pointwise map (nearest neighbour or precise projection).
     Convert(dnd::ConvertArgs),
     /// DND: deblur a functional map or denoise a pointwise map (thesis ch. 2).
@@ -46,6 +49,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Basis(a) => basis::run(a),
+        Command::Fmap(a) => fmap::run(a),
         Command::Convert(a) => dnd::run_convert(a),
         Command::Dnd(a) => dnd::run_dnd(a),
         Command::Eval(a) => eval::run_eval(a),

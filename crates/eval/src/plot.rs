@@ -118,8 +118,13 @@ impl Frame {
         }
         let (mut y0, mut y1) = (0.0, 1.0);
         if !percent {
-            let vals = series.iter().flat_map(|s| s.curve.fractions.iter()).filter(|v| v.is_finite());
-            let (lo, hi) = vals.fold((0.0f64, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let vals = series
+                .iter()
+                .flat_map(|s| s.curve.fractions.iter())
+                .filter(|v| v.is_finite());
+            let (lo, hi) = vals.fold((0.0f64, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
             if hi > lo {
                 (y0, y1) = (lo, lo + 1.05 * (hi - lo));
             }

@@ -348,7 +348,12 @@ pub fn sphere_pair(subdivisions: u32, n_lat: usize, n_lon: usize) -> FixturePair
 /// icosphere(`subdivisions`) scaled by `axes`, target = UV sphere (`n_lat` × `n_lon`) scaled by
 /// `axes`. Ground truth by radial location on the unit spheres (exact, since the scaling is
 /// linear). Used for tessellation-invariance checks (thesis Fig. 2.11).
-pub fn ellipsoid_pair(subdivisions: u32, n_lat: usize, n_lon: usize, axes: [f64; 3]) -> FixturePair {
+pub fn ellipsoid_pair(
+    subdivisions: u32,
+    n_lat: usize,
+    n_lon: usize,
+    axes: [f64; 3],
+) -> FixturePair {
     let ico = icosphere(subdivisions);
     let uv = uv_sphere(n_lat, n_lon);
     let scale = |m: &TriMesh| {
@@ -360,7 +365,11 @@ pub fn ellipsoid_pair(subdivisions: u32, n_lat: usize, n_lon: usize, axes: [f64;
             m.faces().to_vec(),
         )
     };
-    let points = ico.vertices().iter().map(|&x| radial_locate(&uv, x)).collect();
+    let points = ico
+        .vertices()
+        .iter()
+        .map(|&x| radial_locate(&uv, x))
+        .collect();
     FixturePair {
         name: "ellipsoid_retess",
         source: scale(&ico),

@@ -214,9 +214,10 @@ pub mod sprs_interop {
     pub fn from_sprs(m: &sprs::CsMat<f64>) -> SparseMat {
         let csc = m.to_csc();
         let (indptr, indices, data) = (csc.indptr(), csc.indices(), csc.data());
-        let col_ptr: Vec<usize> = indptr.as_slice().map(|s| s.to_vec()).unwrap_or_else(|| {
-            (0..=csc.cols()).map(|c| indptr.index(c)).collect()
-        });
+        let col_ptr: Vec<usize> = indptr
+            .as_slice()
+            .map(|s| s.to_vec())
+            .unwrap_or_else(|| (0..=csc.cols()).map(|c| indptr.index(c)).collect());
         let base = col_ptr[0];
         let col_ptr: Vec<usize> = col_ptr.iter().map(|&p| p - base).collect();
         let sym = SymbolicSparseColMat::new_checked(

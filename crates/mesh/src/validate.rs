@@ -269,8 +269,8 @@ impl ValidationReport {
                     *name,
                     "unreferenced vertices" | "duplicate faces" | "non-manifold vertices"
                 );
-                let allowed = opts.allow_inconsistent_orientation
-                    && *name == "inconsistently oriented edges";
+                let allowed =
+                    opts.allow_inconsistent_orientation && *name == "inconsistently oriented edges";
                 let fixed = opts.repair && repairable;
                 !(fixed || allowed)
             })

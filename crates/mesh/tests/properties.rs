@@ -97,10 +97,8 @@ fn unit(n: usize, i: usize) -> Vec<f64> {
 #[test]
 fn operators_on_every_fixture() {
     for (name, m) in fixtures::all_meshes() {
-        m.report()
-            .problems()
-            .iter()
-            .for_each(|p| panic!("{name}: fixture has {p:?}"));
+        let problems = m.report().problems();
+        assert!(problems.is_empty(), "{name}: fixture has {problems:?}");
         check_operators(name, &m);
     }
     for p in fixtures::all_pairs() {

@@ -11,7 +11,9 @@ fn round_trip_through_sprs() {
     let w = cotan_laplacian(&m);
     let s = sprs_interop::to_sprs(&w);
     assert_eq!(s.nnz(), w.compute_nnz());
-    let x: Vec<f64> = (0..m.n_vertices()).map(|i| (i as f64 * 0.37).sin()).collect();
+    let x: Vec<f64> = (0..m.n_vertices())
+        .map(|i| (i as f64 * 0.37).sin())
+        .collect();
     let y1 = spmv(&w, &x);
     let y2 = &s * &ndarray_free(&x);
     let mut dense = vec![0.0; y1.len()];

@@ -482,16 +482,9 @@ fn lanczos_eigen(
             // Refine in the span of all kept pairs (the extra vectors absorb the components
             // along the next eigenvectors), keep the wanted ones plus two blocks.
             let keep = (k + 2 * opts.block_size.max(1)).min(pk);
-            if let Some((l2, p2, wp2)) = refine(
-                &op,
-                w,
-                mhat,
-                &inv_sqrt,
-                snap.vectors,
-                &c.0,
-                sigma,
-                keep,
-            ) {
+            if let Some((l2, p2, wp2)) =
+                refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma, keep)
+            {
                 refinements += pk;
                 let r2 = residuals_from(wp2.as_ref(), p2.as_ref(), mhat, &l2);
                 c = (l2, p2, r2);

@@ -1,0 +1,126 @@
+//! `noniso fmap SRC TGT --landmarks L -o C12.npy`: a functional map C12 (k1 × k2) from WKS and
+//! landmark wave-kernel-map descriptors (thesis §2.3.1; descriptor preservation + Laplacian
+//! commutativity with pyFM's default weights), or, with `--map`, the functional map of a given
+//! pointwise map (C12 = Ψ1⁺ P12 Ψ2).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use faer::Mat;
+use noniso_mesh::io::maps;
+use noniso_refine::fmap::functional_map_from_precise;
+use noniso_spectral::descriptors::{WksOptions, landmark_wkm, wks};
+use noniso_spectral::fmap::{FmapEstimateOptions, estimate_from_descriptors};
+use serde_json::json;
+
+use crate::common::{MeshFlags, basis_for, load_mesh, write_fmap};
+use crate::util::{CliError, print_json};
+
+/// Arguments of `noniso fmap`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Source mesh M1.
+    pub src: PathBuf,
+    /// Target mesh M2.
+    pub tgt: PathBuf,
+    /// Landmark pairs "source_vertex target_vertex" per line.
+    #[arg(long, required_unless_present = "map")]
+    pub landmarks: Option<PathBuf>,
+    /// Landmark file is 1-based.
+    #[arg(long)]
+    pub one_based: bool,
+    /// Instead of landmarks: the functional map of this pointwise map (vertex or precise).
+    #[arg(long, conflicts_with = "landmarks")]
+    pub map: Option<PathBuf>,
+    /// Source basis size.
+    #[arg(long, default_value_t = 50)]
+    pub k1: usize,
+    /// Target basis size.
+    #[arg(long, default_value_t = 50)]
+    pub k2: usize,
+    /// Precomputed source basis (.npz).
+    #[arg(long)]
+    pub basis_src: Option<PathBuf>,
+    /// Precomputed target basis (.npz).
+    #[arg(long)]
+    pub basis_tgt: Option<PathBuf>,
+    /// Output C12 (.npy, k1 × k2).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Print a JSON report.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub mesh_flags: MeshFlags,
+}
+
+fn concat(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
+        if j < a.ncols() {
+            a[(i, j)]
+        } else {
+            b[(i, j - a.ncols())]
+        }
+    })
+}
+
+pub fn run(a: Args) -> Result<ExitCode, CliError> {
+    let t0 = Instant::now();
+    let src = load_mesh(&a.src, &a.mesh_flags)?;
+    let tgt = load_mesh(&a.tgt, &a.mesh_flags)?;
+    let (b1, t1) = basis_for(&src, a.k1, a.basis_src.as_ref())?;
+    let (b2, t2) = basis_for(&tgt, a.k2, a.basis_tgt.as_ref())?;
+    let (b1, b2) = (b1.truncate(a.k1), b2.truncate(a.k2));
+    let t = Instant::now();
+    let (c12, mode, n_landmarks) = if let Some(mp) = &a.map {
+        let m = maps::read_map(mp, &src, &tgt, a.one_based)?.to_precise(&tgt);
+        (
+            functional_map_from_precise(&m, &tgt, &b1, &b2, a.k1, a.k2)?,
+            "from_map",
+            0,
+        )
+    } else {
+        let lp = a
+            .landmarks
+            .as_ref()
+            .expect("clap requires --landmarks or --map");
+        let lm = maps::read_landmarks(lp, a.one_based, Some((&src, &tgt)))?;
+        let l1: Vec<usize> = lm.iter().map(|p| p.0 as usize).collect();
+        let l2: Vec<usize> = lm.iter().map(|p| p.1 as usize).collect();
+        let wo = WksOptions::default();
+        let d1 = concat(&wks(&b1, &wo), &landmark_wkm(&b1, &l1, &wo));
+        let d2 = concat(&wks(&b2, &wo), &landmark_wkm(&b2, &l2, &wo));
+        let fm = estimate_from_descriptors(
+            &b1,
+            &b2,
+            d1.as_ref(),
+            d2.as_ref(),
+            &FmapEstimateOptions::default(),
+        )?;
+        (fm.c12, "descriptors_landmarks", lm.len())
+    };
+    let t_fmap = t.elapsed().as_secs_f64();
+    write_fmap(&a.output, &c12)?;
+    let out = json!({
+        "mode": mode,
+        "k1": a.k1,
+        "k2": a.k2,
+        "landmarks": n_landmarks,
+        "output": a.output.display().to_string(),
+        "direction": "C12 maps coefficients of functions on TGT to coefficients on SRC (bases of the unit-area meshes)",
+        "timings": {"basis_s": t1 + t2, "fmap_s": t_fmap, "total_s": t0.elapsed().as_secs_f64()},
+    });
+    if a.json {
+        print_json(&out);
+    } else {
+        println!(
+            "fmap ({mode}): {}×{} -> {} in {:.2} s",
+            a.k1,
+            a.k2,
+            a.output.display(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
