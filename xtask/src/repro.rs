@@ -91,7 +91,9 @@ fn baselines(args: &[&str]) -> Result<(), String> {
                     .ok_or("--iso-pairs N")?
             }
             _ => {
-                return Err("usage: cargo xtask repro baselines [--pairs N] [--iso-pairs N]".into());
+                return Err(
+                    "usage: cargo xtask repro baselines [--pairs N] [--iso-pairs N]".into(),
+                );
             }
         }
     }

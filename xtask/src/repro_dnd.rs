@@ -16,7 +16,8 @@ use noniso_eval::{
 use noniso_mesh::{PreciseMap, TriMesh, VertexMap};
 use noniso_refine::dnd::{DndOptions, deblur, denoise};
 use noniso_refine::fmap::{
-    functional_map_from_precise, pull_back_basis, vertex_map_adjoint, vertex_map_obcs12,
+    functional_map_from_landmarks, functional_map_from_precise, obcs12_icp, pull_back_basis,
+    vertex_map_adjoint, vertex_map_obcs12,
 };
 use noniso_spectral::{EigenOptions, LaplaceBasis};
 use noniso_viz::{Checkerboard, Frame, RenderOptions, View, texture_transfer_image};
@@ -82,13 +83,16 @@ fn d2(a: [f64; 3], b: [f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-struct Eval {
-    mean: f64,
-    curve: Curve,
-    conformal_median: f64,
+/// Figures of one map of a dataset pair.
+pub struct Eval {
+    pub mean: f64,
+    pub sym_mean: f64,
+    pub curve: Curve,
+    pub conformal_median: f64,
 }
 
-fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
+/// Geodesic error (with the shared distance fields) and conformal distortion of `map`.
+pub fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
     let mp = MapPoints::from_precise(map);
     let inputs = EvalInputs {
         ground_truth: Some(&pair.ground_truth),
@@ -106,6 +110,7 @@ fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
     let g = r.geodesic_error.ok_or("no geodesic error")?;
     Ok(Eval {
         mean: g.mean,
+        sym_mean: g.sym_mean.unwrap_or(f64::NAN),
         curve: g.curve,
         conformal_median: r.conformal_distortion.median,
     })
@@ -511,15 +516,7 @@ fn fig2_9(args: &[&str]) -> R<()> {
         );
     }
     let th = EvalOptions::default().geodesic.thresholds();
-    let mean = |v: &[f64]| {
-        let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-        f.iter().sum::<f64>() / f.len().max(1) as f64
-    };
-    let median = |v: &[f64]| {
-        let mut w = v.to_vec();
-        w.sort_by(f64::total_cmp);
-        w.get(w.len() / 2).copied().unwrap_or(f64::NAN)
-    };
+    let (mean, median) = (noniso_eval::finite_mean, noniso_eval::median);
     let mut md = String::from(
         "## fig2.9: deblurring the ground truth on non-isometric FAUST pairs (k2 = 30)\n\n",
     );
@@ -786,15 +783,7 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
         }
     }
     let th = EvalOptions::default().geodesic.thresholds();
-    let mean = |v: &[f64]| {
-        let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-        f.iter().sum::<f64>() / f.len().max(1) as f64
-    };
-    let median = |v: &[f64]| {
-        let mut w = v.to_vec();
-        w.sort_by(f64::total_cmp);
-        w.get(w.len() / 2).copied().unwrap_or(f64::NAN)
-    };
+    let (mean, median) = (noniso_eval::finite_mean, noniso_eval::median);
     let mut md =
         String::from("## sec2.3.2: denoising the published BIM maps (tosca_noniso_5k)\n\n");
     let _ = writeln!(
@@ -837,24 +826,12 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
     Ok(())
 }
 
-fn concat(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
-        if j < a.ncols() {
-            a[(i, j)]
-        } else {
-            b[(i, j - a.ncols())]
-        }
-    })
-}
-
 /// Heads (Max Planck → David, 7 landmarks): functional map from WKS + landmark WKM (§2.3.1),
 /// recovered by OBCS12 + ICP and by DND + ICP; no dense ground truth exists, so the figures are
 /// the conformal distortion and the geodesic error at the landmarks (leave-none-out: the
 /// landmarks were inputs).
 fn heads() -> R<()> {
     use noniso_mesh::io::maps::read_landmarks;
-    use noniso_spectral::descriptors::{WksOptions, landmark_wkm, wks};
-    use noniso_spectral::fmap::{FmapEstimateOptions, estimate_from_descriptors};
     let t0 = Instant::now();
     let root = crate::data::data_root();
     let m1 = crate::suite::load(&root, "heads/maxplanck.off")?;
@@ -865,38 +842,15 @@ fn heads() -> R<()> {
     let k = 20;
     let b1 = basis(&m1, k)?;
     let b2 = basis(&m2, k)?;
-    let l1: Vec<usize> = lm.iter().map(|p| p.0 as usize).collect();
-    let l2: Vec<usize> = lm.iter().map(|p| p.1 as usize).collect();
-    let wo = WksOptions::default();
-    let d1 = concat(&wks(&b1, &wo), &landmark_wkm(&b1, &l1, &wo));
-    let d2 = concat(&wks(&b2, &wo), &landmark_wkm(&b2, &l2, &wo));
-    let fm = estimate_from_descriptors(
-        &b1,
-        &b2,
-        d1.as_ref(),
-        d2.as_ref(),
-        &FmapEstimateOptions::default(),
-    )
-    .map_err(s)?;
+    let c12 = functional_map_from_landmarks(&b1, &b2, &lm).map_err(s)?;
     let icp = 5;
-    // Original: OBCS12 nearest neighbour inside the orthonormal ICP.
-    let mut c = fm.c12.clone();
-    let mut orig = vertex_map_obcs12(&c, &b1, &b2, &u2)
+    let orig = obcs12_icp(&c12, &b1, &b2, &u2, icp)
         .map_err(s)?
         .to_precise(&u2);
-    for _ in 0..icp {
-        c = noniso_refine::dnd::orthonormalize(
-            &functional_map_from_precise(&orig, &u2, &b1, &b2, k, k).map_err(s)?,
-        )
-        .map_err(s)?;
-        orig = vertex_map_obcs12(&c, &b1, &b2, &u2)
-            .map_err(s)?
-            .to_precise(&u2);
-    }
-    let dnd = deblur(&fm.c12, &b1, &b2, &u2, &DndOptions::default().with_icp(icp)).map_err(s)?;
+    let dnd = deblur(&c12, &b1, &b2, &u2, &DndOptions::default().with_icp(icp)).map_err(s)?;
     let gt = GroundTruth::sparse(
-        l1.iter().map(|&x| x as u32).collect(),
-        l2.iter().map(|&x| x as u32).collect(),
+        lm.iter().map(|p| p.0).collect(),
+        lm.iter().map(|p| p.1).collect(),
     )
     .map_err(s)?;
     let mut md = String::from(

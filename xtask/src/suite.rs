@@ -282,9 +282,7 @@ fn unit_basis(m: &TriMesh, k: usize) -> Result<noniso_spectral::LaplaceBasis, St
 /// DND deblurring of the (densified) FAUST ground truth on one non-isometric pair, k1 = 60,
 /// k2 = 50: geodesic error of the precise map and of the vertex-to-vertex recovery.
 fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_eval::{
-        Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate,
-    };
+    use noniso_eval::{Dataset, Pair, TargetDistances};
     use noniso_refine::dnd::{DndOptions, deblur};
     use noniso_refine::fmap::{functional_map_from_precise, vertex_map_adjoint};
     let pair = Pair::load(root, Dataset::Faust5k, "tr_reg_010", "tr_reg_001")
@@ -301,24 +299,8 @@ fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
     let vv = vertex_map_adjoint(&c, &b1, &b2, &tu)
         .map_err(|e| e.to_string())?
         .to_precise(&tu);
-    let ev = |m: &noniso_mesh::PreciseMap| -> Result<(f64, f64), String> {
-        let inputs = EvalInputs {
-            ground_truth: Some(&pair.ground_truth),
-            distances: Some(&fields),
-            ..Default::default()
-        };
-        let r = evaluate(
-            &pair.source,
-            &pair.target,
-            &MapPoints::from_precise(m),
-            &inputs,
-            &EvalOptions::default(),
-        )
-        .map_err(|e| e.to_string())?;
-        Ok((
-            r.geodesic_error.map(|g| g.mean).unwrap_or(f64::NAN),
-            r.conformal_distortion.median,
-        ))
+    let ev = |m: &noniso_mesh::PreciseMap| {
+        crate::repro_dnd::eval(&pair, m, &fields).map(|e| (e.mean, e.conformal_median))
     };
     let (ep, cp) = ev(&precise.map)?;
     let (evv, cvv) = ev(&vv)?;
@@ -341,9 +323,7 @@ fn dnd_faust_gt_deblur(root: &Path) -> Result<Vec<Figure>, String> {
 
 /// DND denoising of the published BIM map on the first tosca_noniso pair (k1 = 60, k2 = 50).
 fn dnd_bim_denoise(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_eval::{
-        Dataset, EvalInputs, EvalOptions, MapPoints, Pair, TargetDistances, evaluate,
-    };
+    use noniso_eval::{Dataset, Pair, TargetDistances};
     use noniso_refine::dnd::{DndOptions, denoise};
     let pair = Pair::load(root, Dataset::ToscaNoniso5k, "8_gorilla_01", "8_man_01")
         .map_err(|e| e.to_string())?;
@@ -358,26 +338,8 @@ fn dnd_bim_denoise(root: &Path) -> Result<Vec<Figure>, String> {
     .to_precise(&pair.target);
     let den =
         denoise(&bim, &b1, &b2, &tu, 60, 50, &DndOptions::default()).map_err(|e| e.to_string())?;
-    let ev = |m: &noniso_mesh::PreciseMap| -> Result<(f64, f64), String> {
-        let inputs = EvalInputs {
-            ground_truth: Some(&pair.ground_truth),
-            distances: Some(&fields),
-            ..Default::default()
-        };
-        let r = evaluate(
-            &pair.source,
-            &pair.target,
-            &MapPoints::from_precise(m),
-            &inputs,
-            &EvalOptions::default(),
-        )
-        .map_err(|e| e.to_string())?;
-        Ok((
-            r.geodesic_error
-                .and_then(|g| g.sym_mean)
-                .unwrap_or(f64::NAN),
-            r.conformal_distortion.median,
-        ))
+    let ev = |m: &noniso_mesh::PreciseMap| {
+        crate::repro_dnd::eval(&pair, m, &fields).map(|e| (e.sym_mean, e.conformal_median))
     };
     let (e0, c0) = ev(&bim)?;
     let (e1, c1) = ev(&den.map)?;

@@ -10,7 +10,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use faer::Mat;
 use noniso_eval::{
     EvalInputs, EvalOptions, GroundTruth, MapPoints, PlotOptions, Series, evaluate,
     write_curves_png, write_curves_svg,
@@ -18,11 +17,9 @@ use noniso_eval::{
 use noniso_mesh::fixtures;
 use noniso_mesh::io::{atomic_write, maps, write_mesh};
 use noniso_mesh::sampling::{SamplingMetric, farthest_point_sampling};
-use noniso_mesh::{PreciseMap, TriMesh};
+
 use noniso_refine::dnd::{DndOptions, deblur};
-use noniso_refine::fmap::{functional_map_from_precise, vertex_map_obcs12};
-use noniso_spectral::descriptors::{WksOptions, landmark_wkm, wks};
-use noniso_spectral::fmap::{FmapEstimateOptions, estimate_from_descriptors};
+use noniso_refine::fmap::{functional_map_from_landmarks, functional_map_from_precise, obcs12_icp};
 use noniso_spectral::{EigenOptions, LaplaceBasis};
 use noniso_viz::{Checkerboard, RenderOptions, View, texture_transfer_image};
 use serde_json::json;
@@ -48,25 +45,6 @@ pub struct Args {
     /// Print the report as JSON too.
     #[arg(long)]
     pub json: bool,
-}
-
-/// One ICP loop of the original method: OBCS12 nearest neighbour ↔ orthonormal C12.
-fn obcs12_icp(
-    c0: &Mat<f64>,
-    b1: &LaplaceBasis,
-    b2: &LaplaceBasis,
-    tgt: &TriMesh,
-    iters: usize,
-) -> Result<PreciseMap, CliError> {
-    let k = c0.nrows();
-    let mut c = c0.clone();
-    let mut map = vertex_map_obcs12(&c, b1, b2, tgt)?.to_precise(tgt);
-    for _ in 0..iters {
-        c = functional_map_from_precise(&map, tgt, b1, b2, k, k)?;
-        c = noniso_refine::dnd::orthonormalize(&c)?;
-        map = vertex_map_obcs12(&c, b1, b2, tgt)?.to_precise(tgt);
-    }
-    Ok(map)
 }
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
@@ -106,34 +84,18 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     pb.inc(1);
     pb.set_message("fmap");
     let (s1, s2) = (b1.truncate(a.k), b2.truncate(a.k));
-    let wo = WksOptions::default();
-    let li1: Vec<usize> = lm_src.iter().map(|&v| v as usize).collect();
-    let li2: Vec<usize> = lm_tgt.iter().map(|&v| v as usize).collect();
-    let d1 = concat(&wks(&s1, &wo), &landmark_wkm(&s1, &li1, &wo));
-    let d2 = concat(&wks(&s2, &wo), &landmark_wkm(&s2, &li2, &wo));
-    let fm = estimate_from_descriptors(
-        &s1,
-        &s2,
-        d1.as_ref(),
-        d2.as_ref(),
-        &FmapEstimateOptions::default(),
-    )?;
-    write_fmap(&a.out.join("C12.npy"), &fm.c12)?;
+    let lm: Vec<(u32, u32)> = lm_src.iter().copied().zip(lm_tgt.iter().copied()).collect();
+    let c12 = functional_map_from_landmarks(&s1, &s2, &lm)?;
+    write_fmap(&a.out.join("C12.npy"), &c12)?;
     pb.inc(1);
     // 4. Recoveries.
     pb.set_message("recover");
     let t = Instant::now();
-    let orig = obcs12_icp(&fm.c12, &s1, &s2, &tgt, a.icp)?;
+    let orig = obcs12_icp(&c12, &s1, &s2, &tgt, a.icp)?.to_precise(&tgt);
     let t_orig = t.elapsed().as_secs_f64();
     // DND: the same ICP refinement of C12 (k × k), then deblurring with k1 = 2k source functions.
     let t = Instant::now();
-    let icp = deblur(
-        &fm.c12,
-        &s1,
-        &s2,
-        &tgt,
-        &DndOptions::default().with_icp(a.icp),
-    )?;
+    let icp = deblur(&c12, &s1, &s2, &tgt, &DndOptions::default().with_icp(a.icp))?;
     let c_big = functional_map_from_precise(&icp.map, &tgt, &b1, &b2, k1_dnd, a.k)?;
     let dnd = deblur(&c_big, &b1, &b2, &tgt, &DndOptions::default())?;
     let t_dnd = t.elapsed().as_secs_f64();
@@ -272,14 +234,4 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         println!("\nwrote {}", a.out.join("report.md").display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn concat(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
-        if j < a.ncols() {
-            a[(i, j)]
-        } else {
-            b[(i, j - a.ncols())]
-        }
-    })
 }

@@ -7,11 +7,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use faer::Mat;
 use noniso_mesh::io::maps;
-use noniso_refine::fmap::functional_map_from_precise;
-use noniso_spectral::descriptors::{WksOptions, landmark_wkm, wks};
-use noniso_spectral::fmap::{FmapEstimateOptions, estimate_from_descriptors};
+use noniso_refine::fmap::{functional_map_from_landmarks, functional_map_from_precise};
 use serde_json::json;
 
 use crate::common::{MeshFlags, basis_for, load_mesh, write_fmap};
@@ -55,16 +52,6 @@ pub struct Args {
     pub mesh_flags: MeshFlags,
 }
 
-fn concat(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
-        if j < a.ncols() {
-            a[(i, j)]
-        } else {
-            b[(i, j - a.ncols())]
-        }
-    })
-}
-
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let t0 = Instant::now();
     let src = load_mesh(&a.src, &a.mesh_flags)?;
@@ -86,19 +73,11 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
             .as_ref()
             .expect("clap requires --landmarks or --map");
         let lm = maps::read_landmarks(lp, a.one_based, Some((&src, &tgt)))?;
-        let l1: Vec<usize> = lm.iter().map(|p| p.0 as usize).collect();
-        let l2: Vec<usize> = lm.iter().map(|p| p.1 as usize).collect();
-        let wo = WksOptions::default();
-        let d1 = concat(&wks(&b1, &wo), &landmark_wkm(&b1, &l1, &wo));
-        let d2 = concat(&wks(&b2, &wo), &landmark_wkm(&b2, &l2, &wo));
-        let fm = estimate_from_descriptors(
-            &b1,
-            &b2,
-            d1.as_ref(),
-            d2.as_ref(),
-            &FmapEstimateOptions::default(),
-        )?;
-        (fm.c12, "descriptors_landmarks", lm.len())
+        (
+            functional_map_from_landmarks(&b1, &b2, &lm)?,
+            "descriptors_landmarks",
+            lm.len(),
+        )
     };
     let t_fmap = t.elapsed().as_secs_f64();
     write_fmap(&a.output, &c12)?;

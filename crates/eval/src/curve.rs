@@ -57,7 +57,7 @@ impl Curve {
 }
 
 /// Mean of the finite values (NaN when there is none).
-pub(crate) fn finite_mean(values: &[f64]) -> f64 {
+pub fn finite_mean(values: &[f64]) -> f64 {
     let (s, n) = values
         .iter()
         .filter(|v| v.is_finite())
@@ -67,7 +67,7 @@ pub(crate) fn finite_mean(values: &[f64]) -> f64 {
 
 /// Median of the values with non-finite values sorted last (so more than half unmatched gives
 /// +inf); NaN for an empty slice.
-pub(crate) fn median(values: &[f64]) -> f64 {
+pub fn median(values: &[f64]) -> f64 {
     if values.is_empty() {
         return f64::NAN;
     }

@@ -25,7 +25,7 @@ pub use benchmark::{
     MethodSummary, PooledError, benchmark_pairs, benchmark_pairs_with_progress,
     benchmark_published_maps, methods_table, summary_series,
 };
-pub use curve::{Curve, linspace};
+pub use curve::{Curve, finite_mean, linspace, median};
 pub use dataset::{Dataset, DatasetCheck, DatasetPaths, Pair, check_dataset, data_root};
 pub use distortion::{
     DistortionOptions, DistortionStats, Reversibility, area_distortion, conformal_distortion,

@@ -185,3 +185,82 @@ pub fn vertex_map_obcs12(
     let targets = nearest(to_rows(&pts), k1, &rows_of(basis1, k1), target.faces())?;
     Ok(VertexMap { targets })
 }
+
+/// WKS columns followed by landmark wave-kernel-map columns (the descriptors of §2.3.1).
+pub fn landmark_descriptors(
+    basis: &LaplaceBasis,
+    landmarks: &[usize],
+    opts: &noniso_spectral::descriptors::WksOptions,
+) -> Mat<f64> {
+    let a = noniso_spectral::descriptors::wks(basis, opts);
+    let b = noniso_spectral::descriptors::landmark_wkm(basis, landmarks, opts);
+    Mat::from_fn(a.nrows(), a.ncols() + b.ncols(), |i, j| {
+        if j < a.ncols() {
+            a[(i, j)]
+        } else {
+            b[(i, j - a.ncols())]
+        }
+    })
+}
+
+/// A functional map C12 (basis1.k() × basis2.k()) from corresponding landmarks (source vertex,
+/// target vertex), estimated from WKS + landmark WKM descriptors by descriptor preservation and
+/// Laplacian commutativity (thesis §2.3.1, pyFM's default weights).
+///
+/// # Errors
+/// `Shape` for a landmark outside its mesh; estimation errors from the spectral crate.
+pub fn functional_map_from_landmarks(
+    basis1: &LaplaceBasis,
+    basis2: &LaplaceBasis,
+    landmarks: &[(u32, u32)],
+) -> Result<Mat<f64>> {
+    if let Some(&(a, b)) = landmarks
+        .iter()
+        .find(|&&(a, b)| a as usize >= basis1.n_vertices() || b as usize >= basis2.n_vertices())
+    {
+        return Err(RefineError::Shape(format!(
+            "landmark ({a}, {b}) outside the meshes ({} and {} vertices)",
+            basis1.n_vertices(),
+            basis2.n_vertices()
+        )));
+    }
+    let wo = noniso_spectral::descriptors::WksOptions::default();
+    let l1: Vec<usize> = landmarks.iter().map(|p| p.0 as usize).collect();
+    let l2: Vec<usize> = landmarks.iter().map(|p| p.1 as usize).collect();
+    let d1 = landmark_descriptors(basis1, &l1, &wo);
+    let d2 = landmark_descriptors(basis2, &l2, &wo);
+    let fm = noniso_spectral::fmap::estimate_from_descriptors(
+        basis1,
+        basis2,
+        d1.as_ref(),
+        d2.as_ref(),
+        &noniso_spectral::fmap::FmapEstimateOptions::default(),
+    )?;
+    Ok(fm.c12)
+}
+
+/// The original pipeline of Ovsjanikov et al. 2012: OBCS12 recovery (eq. 2.6) alternated
+/// `iterations` times with the orthonormal (Procrustes) update of the square C12.
+pub fn obcs12_icp(
+    c12: &Mat<f64>,
+    basis1: &LaplaceBasis,
+    basis2: &LaplaceBasis,
+    target: &TriMesh,
+    iterations: usize,
+) -> Result<VertexMap> {
+    let k = c12.nrows();
+    if c12.ncols() != k {
+        return Err(RefineError::Shape(format!(
+            "OBCS12 ICP needs a square functional map, got {}×{}",
+            c12.nrows(),
+            c12.ncols()
+        )));
+    }
+    let mut map = vertex_map_obcs12(c12, basis1, basis2, target)?;
+    for _ in 0..iterations {
+        let c = functional_map_from_vertex_map(&map, target, basis1, basis2, k, k)?;
+        let c = crate::dnd::orthonormalize(&c)?;
+        map = vertex_map_obcs12(&c, basis1, basis2, target)?;
+    }
+    Ok(map)
+}
