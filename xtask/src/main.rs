@@ -1,6 +1,7 @@
 //! `cargo xtask`: data checks, the integration suite, benchmarks and reproductions.
 
 mod bench_dnd;
+mod bench_eigen;
 mod bench_gw;
 mod bench_mesh;
 mod bench_project;
@@ -22,6 +23,7 @@ commands:
                      fig2.5, fig2.9, fig2.11, sec2.3.2, heads)
   suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
   bench dnd          DND deblurring vs pyFM's precise conversion on a tosca_noniso pair
+  bench eigen        Laplace–Beltrami eigenpairs vs scipy eigsh (k = 50, 100, 200)
   bench gw           entropic GW vs POT (objective agreement and time)
   bench project      projection in R^k vs exhaustive search, nearest vertex and pyFM
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
         ["bench", "dnd", rest @ ..] => bench_dnd::run(rest),
         ["bench", "gw", rest @ ..] => bench_gw::run(&owned(rest)),
+        ["bench", "eigen", rest @ ..] => bench_eigen::run(&owned(rest)),
         ["bench", "project", rest @ ..] => bench_project::run(&owned(rest)),
         ["suite", rest @ ..] => suite::run(rest),
         ["repro", rest @ ..] => repro::run(rest),
