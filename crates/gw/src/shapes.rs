@@ -70,34 +70,6 @@ pub struct SampledShape {
     pub mu: Vec<f64>,
 }
 
-/// `m` random surface points, each face chosen with probability proportional to its area and
-/// uniform barycentric coordinates inside it (§5.2.2).
-pub fn random_points_area_weighted(
-    mesh: &TriMesh,
-    m: usize,
-    rng: &mut SmallRng,
-) -> Vec<SurfacePoint> {
-    let areas = mesh.face_areas();
-    let mut cdf = Vec::with_capacity(areas.len());
-    let mut acc = 0.0;
-    for &a in areas {
-        acc += a;
-        cdf.push(acc);
-    }
-    (0..m)
-        .map(|_| {
-            let t = rng.random::<f64>() * acc;
-            let f = cdf.partition_point(|&c| c < t).min(areas.len() - 1);
-            let (mut r1, mut r2) = (rng.random::<f64>(), rng.random::<f64>());
-            if r1 + r2 > 1.0 {
-                r1 = 1.0 - r1;
-                r2 = 1.0 - r2;
-            }
-            SurfacePoint::new(f as u32, [1.0 - r1 - r2, r1, r2])
-        })
-        .collect()
-}
-
 fn d2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
@@ -199,9 +171,9 @@ pub fn sample_shape(mesh: &TriMesh, o: &SamplingOptions) -> Result<SampledShape>
             reason: "the mesh has zero area".into(),
         });
     }
-    let mut rng = SmallRng::seed_from_u64(o.seed);
     let m = o.n * o.oversampling.max(1);
-    let samples = random_points_area_weighted(mesh, m, &mut rng);
+    let samples = noniso_mesh::sampling::random_points_area_weighted(mesh, m, o.seed);
+    let mut rng = SmallRng::seed_from_u64(o.seed.wrapping_add(1));
     let pos: Vec<[f64; 3]> = samples.iter().map(|s| s.position(mesh)).collect();
     let (assign, cent) = kmeans(&pos, o.n, o.kmeans_iterations, &mut rng);
     let k = cent.len();
