@@ -8,7 +8,7 @@ fn main() {
     let mesh = noniso_mesh::io::read_mesh(path).expect("mesh");
     let mut opts = EigenOptions::default();
     if let Some(b) = args.get(3) {
-        opts.block_size = b.parse().expect("BLOCK");
+        opts.block_size = Some(b.parse().expect("BLOCK"));
     }
     if let Some(m) = args.get(4) {
         opts.basis_size = Some(m.parse().expect("BASIS"));

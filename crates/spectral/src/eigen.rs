@@ -43,9 +43,11 @@ pub struct EigenOptions {
     pub tol: f64,
     /// Extra Ritz vectors kept beyond k at every restart; `None` = max(k/2, 20).
     pub extra: Option<usize>,
-    /// Block size of the block Lanczos iteration. Default 16.
-    pub block_size: usize,
-    /// Basis size m before a restart; `None` = max(2p, p + 8b) with p = k + extra.
+    /// Block size b of the block Lanczos iteration; `None` = 8 for k ≤ 128, else 16
+    /// (measured fastest on 5k–134k-vertex meshes).
+    pub block_size: Option<usize>,
+    /// Basis size m before a restart; `None` = max(2p, p + 8b) with p = k + extra (2.5p
+    /// instead of 2p when p < 100).
     pub basis_size: Option<usize>,
     /// Maximum number of restarts. Default 100.
     pub max_restarts: usize,
@@ -69,7 +71,7 @@ impl Default for EigenOptions {
             shift: -1e-2,
             tol: 1e-10,
             extra: None,
-            block_size: 16,
+            block_size: None,
             basis_size: None,
             max_restarts: 100,
             check_inertia: true,
@@ -252,11 +254,19 @@ pub fn generalized_eigen(
     let n = w.nrows();
     let mhat: Vec<f64> = mass.iter().map(|m| m / total_mass).collect();
     let extra = opts.extra.unwrap_or((k / 2).max(20));
-    let b = opts.block_size.max(1);
+    let b = opts
+        .block_size
+        .unwrap_or(if k <= 128 { 8 } else { 16 })
+        .max(1);
+    let mut resolved = opts.clone();
+    resolved.block_size = Some(b);
+    let opts = &resolved;
     let p = (k + extra).min(n);
+    // Measured: a relatively larger basis pays off for small p (fewer restarts).
+    let auto_m = if p < 100 { 5 * p / 2 } else { 2 * p };
     let m = opts
         .basis_size
-        .unwrap_or((2 * p).max(p + 8 * b))
+        .unwrap_or(auto_m.max(p + 8 * b))
         .max(p + 2 * b);
     let mut out = if n <= opts.dense_threshold || m + b > n {
         dense_eigen(w, &mhat, k, opts)?
@@ -443,7 +453,7 @@ fn lanczos_eigen(
     let mut t_res = 0.0;
     let mut t_inertia = 0.0;
     let lopts = LanczosOptions {
-        block_size: opts.block_size.max(1),
+        block_size: opts.block_size.unwrap_or(8).max(1),
         basis_size: Some(m),
         max_restarts: opts.max_restarts,
         seed: opts.seed,
@@ -481,7 +491,7 @@ fn lanczos_eigen(
         {
             // Refine in the span of all kept pairs (the extra vectors absorb the components
             // along the next eigenvectors), keep the wanted ones plus two blocks.
-            let keep = (k + 2 * opts.block_size.max(1)).min(pk);
+            let keep = (k + 2 * opts.block_size.unwrap_or(8).max(1)).min(pk);
             if let Some((l2, p2, wp2)) =
                 refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma, keep)
             {
@@ -538,7 +548,7 @@ fn lanczos_eigen(
         });
         if !passed && inn.zero == 0 && inn.negative > jb && rescues < opts.max_rescues {
             rescues += 1;
-            return Control::Grow(inn.negative - jb + opts.block_size.max(1));
+            return Control::Grow(inn.negative - jb + opts.block_size.unwrap_or(8).max(1));
         }
         Control::Stop
     };

@@ -210,7 +210,7 @@ fn single_vector_lanczos_finds_all_copies_of_repeated_eigenvalues() {
     let mesh = icosphere(3);
     let k = 9; // 1 + 3 + 5
     let mut o = lanczos_opts();
-    o.block_size = 1;
+    o.block_size = Some(1);
     o.extra = Some(3);
     o.max_rescues = 8;
     let (b, info) = LaplaceBasis::compute(&mesh, k, &o).unwrap();
@@ -253,7 +253,7 @@ fn non_convergence_is_reported_in_info_not_as_an_error() {
     let mut o = lanczos_opts();
     o.max_restarts = 0;
     o.basis_size = Some(60);
-    o.block_size = 4;
+    o.block_size = Some(4);
     let (b, info) = LaplaceBasis::compute(&mesh, 40, &o).unwrap();
     assert!(!info.success, "{info:?}");
     assert_eq!(b.k(), 40);
