@@ -86,6 +86,16 @@ pub fn entries() -> Vec<Entry> {
             run: published_tosca_noniso,
         },
         Entry {
+            name: "spectral.zoomout_faust_wks",
+            quick: true,
+            run: zoomout_faust_wks,
+        },
+        Entry {
+            name: "spectral.refine_tosca_iso_wksini",
+            quick: true,
+            run: refine_tosca_iso_wksini,
+        },
+        Entry {
             name: "dnd.faust_gt_deblur",
             quick: true,
             run: dnd_faust_gt_deblur,
@@ -349,5 +359,87 @@ fn dnd_bim_denoise(root: &Path) -> Result<Vec<Figure>, String> {
         Figure::accuracy("bim_conformal_median", c0),
         Figure::accuracy("denoised_conformal_median", c1),
         Figure::timing("dnd_s", den.info.time_total_s),
+    ])
+}
+
+fn vertex_map_error(
+    pair: &noniso_eval::Pair,
+    fields: &noniso_eval::TargetDistances,
+    t: &[u32],
+) -> Result<f64, String> {
+    let m = noniso_mesh::VertexMap {
+        targets: t.to_vec(),
+    }
+    .to_precise(&pair.target);
+    crate::repro_dnd::eval(pair, &m, fields).map(|e| e.mean)
+}
+
+/// Same-subject FAUST pair: a functional map from WKS descriptors alone (k = 20), then ZoomOut
+/// to k = 80: mean geodesic error before and after.
+fn zoomout_faust_wks(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::{Dataset, Pair, TargetDistances};
+    use noniso_spectral::descriptors::{WksOptions, wks};
+    use noniso_spectral::fmap::{
+        FmapEstimateOptions, ZoomOutOptions, estimate_from_descriptors, zoomout,
+    };
+    let pair = Pair::load(root, Dataset::Faust5k, "tr_reg_000", "tr_reg_001")
+        .map_err(|e| e.to_string())?;
+    let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
+    let b1 = unit_basis(&pair.source, 80)?;
+    let b2 = unit_basis(&pair.target, 80)?;
+    let (s1, s2) = (b1.truncate(20), b2.truncate(20));
+    let wo = WksOptions::default();
+    let (d1, d2) = (wks(&s1, &wo), wks(&s2, &wo));
+    let fm = estimate_from_descriptors(
+        &s1,
+        &s2,
+        d1.as_ref(),
+        d2.as_ref(),
+        &FmapEstimateOptions::default(),
+    )
+    .map_err(|e| e.to_string())?;
+    let before = vertex_map_error(&pair, &fields, &fm.to_vertex_map(&s1, &s2))?;
+    let mut zo = ZoomOutOptions::default();
+    zo.k_end = Some(80);
+    let t = Instant::now();
+    let z = zoomout(&b1, &b2, &fm, &zo).map_err(|e| e.to_string())?;
+    let t_z = t.elapsed().as_secs_f64();
+    let after = vertex_map_error(&pair, &fields, &z.vertex_map)?;
+    Ok(vec![
+        Figure::accuracy("wks_k20_geodesic_error_mean", before),
+        Figure::accuracy("zoomout_k80_geodesic_error_mean", after),
+        Figure::accuracy("zoomout_minus_wks", after - before),
+        Figure::timing("zoomout_s", t_z),
+    ])
+}
+
+/// tosca_iso_5k cat0 → cat1 from the published WKSini_direct map: its functional map (k = 20)
+/// refined by ICP (orthogonal) and by ZoomOut to k = 60.
+fn refine_tosca_iso_wksini(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::{Dataset, Pair, TargetDistances};
+    use noniso_spectral::fmap::{FunctionalMap, IcpOptions, ZoomOutOptions, icp, zoomout};
+    let pair = Pair::load(root, Dataset::ToscaIso5k, "cat0", "cat1").map_err(|e| e.to_string())?;
+    let fields = TargetDistances::for_ground_truth(&pair.target, &pair.ground_truth);
+    let rows = pair
+        .load_map_rows("WKSini_direct")
+        .map_err(|e| e.to_string())?;
+    let init: Vec<u32> = rows.iter().map(|r| r.unwrap_or(0)).collect();
+    let b1 = unit_basis(&pair.source, 60)?;
+    let b2 = unit_basis(&pair.target, 60)?;
+    let (s1, s2) = (b1.truncate(20), b2.truncate(20));
+    let c = FunctionalMap::from_vertex_map(&s1, &s2, &init).map_err(|e| e.to_string())?;
+    let e0 = vertex_map_error(&pair, &fields, &init)?;
+    let r_icp = icp(&s1, &s2, &c, &IcpOptions::default()).map_err(|e| e.to_string())?;
+    let e_icp = vertex_map_error(&pair, &fields, &r_icp.vertex_map)?;
+    let mut zo = ZoomOutOptions::default();
+    zo.k_end = Some(60);
+    let r_zo = zoomout(&b1, &b2, &c, &zo).map_err(|e| e.to_string())?;
+    let e_zo = vertex_map_error(&pair, &fields, &r_zo.vertex_map)?;
+    Ok(vec![
+        Figure::accuracy("wksini_geodesic_error_mean", e0),
+        Figure::accuracy("icp_geodesic_error_mean", e_icp),
+        Figure::accuracy("zoomout_geodesic_error_mean", e_zo),
+        Figure::accuracy("icp_minus_wksini", e_icp - e0),
+        Figure::accuracy("zoomout_minus_wksini", e_zo - e0),
     ])
 }

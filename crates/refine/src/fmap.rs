@@ -75,10 +75,13 @@ pub fn functional_map_from_precise(
             target.n_vertices()
         )));
     }
-    let pb = pull_back_basis(map, target, basis2, k2);
-    let n1 = basis1.n_vertices();
-    let a_psi1 = Mat::from_fn(n1, k1, |i, j| basis1.mass[i] * basis1.evecs[(i, j)]);
-    Ok(a_psi1.transpose() * &pb)
+    let fm = noniso_spectral::fmap::FunctionalMap::from_precise_map(
+        &basis1.truncate(k1),
+        &basis2.truncate(k2),
+        map,
+        target,
+    )?;
+    Ok(fm.c12)
 }
 
 /// C12 of a vertex map (each image a vertex of M2).
@@ -149,7 +152,9 @@ pub(crate) fn nearest(
     Ok(proj.nearest_vertices(queries)?.0)
 }
 
-/// Adjoint recovery (eq. 2.4 restricted to vertices, the vertex-to-vertex variant of §2.2.3):
+/// Adjoint recovery (eq. 2.4 restricted to vertices, the vertex-to-vertex variant of §2.2.3),
+/// the same map as `noniso_spectral::fmap::FunctionalMap::to_vertex_map` but searched with the
+/// projection crate's exact nearest-vertex engine:
 /// vertex i of M1 goes to the vertex j of M2 minimizing ‖(Ψ1)_i C12 − (Ψ2)_j‖ in R^k2.
 pub fn vertex_map_adjoint(
     c12: &Mat<f64>,
@@ -167,7 +172,8 @@ pub fn vertex_map_adjoint(
     Ok(VertexMap { targets })
 }
 
-/// Original recovery of Ovsjanikov et al. 2012 (eq. 2.6), in the orthonormal-basis form the
+/// Original recovery of Ovsjanikov et al. 2012 (eq. 2.6; `FunctionalMap::to_vertex_map_obcs`
+/// with the projection crate's nearest-vertex engine), in the orthonormal-basis form the
 /// thesis uses to relate it to eq. 2.4 (Ψ⁺ replaced by Ψᵀ, §2.1.3): vertex i of M1 goes to the
 /// vertex j of M2 minimizing ‖(Ψ1)_i − (Ψ2 C12ᵀ)_j‖ in R^k1.
 pub fn vertex_map_obcs12(
