@@ -9,6 +9,7 @@
 //! | [`mesh`] | noniso-mesh | validated meshes, I/O, operators, geodesics, sampling, map types |
 //! | [`spectral`] | noniso-spectral | Laplace–Beltrami eigenbasis, descriptors, functional maps |
 //! | [`project`] | noniso-project | exact projection onto meshes embedded in R^k |
+//! | [`refine`] | noniso-refine | DND deblurring and denoising of maps (ch. 2) |
 //! | [`eval`] | noniso-eval | geodesic error, distortion, dataset readers |
 //! | [`viz`] | noniso-viz | software-rasterized renders, texture transfer |
 //! | [`gw`] | noniso-gw | entropic Gromov–Wasserstein and its metric gradient |
@@ -17,5 +18,11 @@ pub use noniso_eval as eval;
 pub use noniso_gw as gw;
 pub use noniso_mesh as mesh;
 pub use noniso_project as project;
+pub use noniso_refine as refine;
 pub use noniso_spectral as spectral;
 pub use noniso_viz as viz;
+
+/// The README's examples, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
