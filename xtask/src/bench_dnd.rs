@@ -55,6 +55,9 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     let mut times = Vec::new();
     let mut times_v = Vec::new();
+    let mut times_d = Vec::new();
+    let mut dense = noniso_project::ProjectOptions::default();
+    dense.faces = noniso_project::FaceMethod::Dense;
     let mut last = None;
     for _ in 0..reps {
         let t = Instant::now();
@@ -72,6 +75,11 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
         times_v.push(t.elapsed().as_secs_f64());
         std::hint::black_box(v);
+        let t = Instant::now();
+        let d = deblur(&c12, &b1, &b2, &tgt, &DndOptions::default().with_project(dense.clone()))
+            .map_err(|e| e.to_string())?;
+        times_d.push(t.elapsed().as_secs_f64());
+        std::hint::black_box(d);
     }
     let r = last.ok_or("no repetitions")?;
     // Same problem for pyFM: target embedded by Ψ2, queries Ψ1 C12.
@@ -127,7 +135,12 @@ pub fn run(args: &[&str]) -> Result<(), String> {
     println!("| method | time (s) | vs noniso precise |");
     println!("|---|---:|---:|");
     println!(
-        "| noniso DND deblur, precise (embedding + ball tree + projection) | {ours_t:.4} | 1.0x |"
+        "| noniso DND deblur, precise (embedding + search structures + projection) | {ours_t:.4} | 1.0x |"
+    );
+    println!(
+        "| noniso DND deblur, precise, dense face search forced | {:.4} | {:.2}x |",
+        median(&times_d),
+        median(&times_d) / ours_t
     );
     println!(
         "| noniso vertex-to-vertex recovery | {:.4} | {:.2}x |",

@@ -45,7 +45,11 @@ pub struct DndOptions {
     /// the ICP of Ovsjanikov et al. 2012. Default true. Set false to use the unconstrained
     /// least-squares update C12 = Ψ1⁺ P12 Ψ2 (better suited to strongly non-isometric pairs).
     pub icp_orthogonal: bool,
-    /// Options of the projection engine.
+    /// Options of the projection engine. Default: the dense App. A.2 elimination for the face
+    /// search (the thesis's own algorithm, made exact and blocked), because DND embeds in
+    /// R^k2 with k2 ≥ 20 where it wins; `FaceMethod::Auto` would spend a timing probe on
+    /// building both search structures (0.18 s vs 0.063 s on a 5k pair at k2 = 50,
+    /// `cargo xtask bench dnd`).
     pub project: ProjectOptions,
 }
 
@@ -55,7 +59,11 @@ impl Default for DndOptions {
             recovery: Recovery::Precise,
             icp_iterations: 0,
             icp_orthogonal: true,
-            project: ProjectOptions::default(),
+            project: {
+                let mut p = ProjectOptions::default();
+                p.faces = noniso_project::FaceMethod::Dense;
+                p
+            },
         }
     }
 }
