@@ -76,8 +76,14 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         times_v.push(t.elapsed().as_secs_f64());
         std::hint::black_box(v);
         let t = Instant::now();
-        let d = deblur(&c12, &b1, &b2, &tgt, &DndOptions::default().with_project(dense.clone()))
-            .map_err(|e| e.to_string())?;
+        let d = deblur(
+            &c12,
+            &b1,
+            &b2,
+            &tgt,
+            &DndOptions::default().with_project(dense.clone()),
+        )
+        .map_err(|e| e.to_string())?;
         times_d.push(t.elapsed().as_secs_f64());
         std::hint::black_box(d);
     }

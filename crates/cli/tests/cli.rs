@@ -1,0 +1,137 @@
+//! The `noniso` binary end to end on the checked-in fixtures: JSON reports carry their named
+//! fields, outputs are written, and bad input exits with a message naming the file.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_noniso"))
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(name)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("noniso-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn json(out: &std::process::Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+#[test]
+fn info_reports_topology_as_json() {
+    let v = json(
+        &bin()
+            .args(["info", "--json"])
+            .arg(fixture("torus.off"))
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["genus"], 1);
+    assert_eq!(v["components"], 1);
+    assert_eq!(v["valid"], true);
+    assert!(v["timings"]["total_s"].as_f64().unwrap() >= 0.0);
+}
+
+#[test]
+fn bad_input_exits_with_a_message_naming_the_file() {
+    let bad =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad_input/index_out_of_range.off");
+    let out = bin().arg("info").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "invalid mesh -> exit 1");
+    let out = bin()
+        .args(["dnd"])
+        .arg(&bad)
+        .arg(&bad)
+        .args(["--map", "x", "-o"])
+        .arg(tmp("never.precise"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        msg.contains("index_out_of_range.off") && msg.contains("references vertex 9"),
+        "{msg}"
+    );
+    assert!(!tmp("never.precise").exists());
+}
+
+#[test]
+fn denoise_then_evaluate_a_fixture_pair() {
+    let (src, tgt) = (
+        fixture("sphere_bulge_source.off"),
+        fixture("sphere_bulge_target.off"),
+    );
+    let out_map = tmp("denoised.precise");
+    let v = json(
+        &bin()
+            .arg("dnd")
+            .arg(&src)
+            .arg(&tgt)
+            .arg("--map")
+            .arg(fixture("sphere_bulge_gt.vmap"))
+            .args(["--k1", "40", "--k2", "30", "--json", "-o"])
+            .arg(&out_map)
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["mode"], "denoise");
+    assert!(v["timings"]["total_s"].as_f64().unwrap() > 0.0);
+    assert!(v["projection"]["fraction_faces_examined"].as_f64().unwrap() < 1.0);
+    let text = std::fs::read_to_string(&out_map).unwrap();
+    assert!(text.starts_with("# noniso precise-map v1"));
+    // Evaluate the denoised map and the vertex-rounded ground truth against the dense ground truth.
+    let eval = |map: &Path| {
+        json(
+            &bin()
+                .arg("eval")
+                .arg(&src)
+                .arg(&tgt)
+                .arg("--map")
+                .arg(map)
+                .arg("--gt")
+                .arg(fixture("sphere_bulge_gt.vmap"))
+                .arg("--json")
+                .output()
+                .unwrap(),
+        )
+    };
+    let e = eval(&out_map);
+    let g = e["geodesic_error"]["mean"].as_f64().unwrap();
+    assert!(g < 0.05, "denoised geodesic error {g}");
+    assert!(e["conformal_distortion"]["mean"].as_f64().is_some());
+    let e0 = eval(&fixture("sphere_bulge_gt.vmap"));
+    assert_eq!(e0["geodesic_error"]["mean"].as_f64().unwrap(), 0.0);
+}
+
+#[test]
+fn basis_writes_an_npz_with_the_documented_arrays() {
+    let out = tmp("basis.npz");
+    let v = json(
+        &bin()
+            .args(["basis"])
+            .arg(fixture("icosphere3.off"))
+            .args(["-k", "10", "--json", "-o"])
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    let evals = v["evals"].as_array().unwrap();
+    assert_eq!(evals.len(), 10);
+    assert!(evals[0].as_f64().unwrap().abs() < 1e-8);
+    let arrays = noniso_mesh::io::npy::read_npz(&out).unwrap();
+    let names: Vec<&str> = arrays.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["evals", "evecs", "mass"]);
+}
