@@ -91,22 +91,31 @@ pub struct Eval {
     pub conformal_median: f64,
 }
 
-/// Geodesic error (with the shared distance fields) and conformal distortion of `map`.
-pub fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
-    let mp = MapPoints::from_precise(map);
+/// Every measure of `map` on a dataset pair against its ground truth, with the shared
+/// distance fields.
+pub fn report(
+    pair: &Pair,
+    map: &PreciseMap,
+    fields: &TargetDistances,
+) -> R<noniso_eval::EvalReport> {
     let inputs = EvalInputs {
         ground_truth: Some(&pair.ground_truth),
         distances: Some(fields),
         ..Default::default()
     };
-    let r = evaluate(
+    evaluate(
         &pair.source,
         &pair.target,
-        &mp,
+        &MapPoints::from_precise(map),
         &inputs,
         &EvalOptions::default(),
     )
-    .map_err(s)?;
+    .map_err(s)
+}
+
+/// Geodesic error (with the shared distance fields) and conformal distortion of `map`.
+pub fn eval(pair: &Pair, map: &PreciseMap, fields: &TargetDistances) -> R<Eval> {
+    let r = report(pair, map, fields)?;
     let g = r.geodesic_error.ok_or("no geodesic error")?;
     Ok(Eval {
         mean: g.mean,
@@ -462,20 +471,7 @@ fn fig2_9(args: &[&str]) -> R<()> {
         let b1 = basis(&pair.source, kmax)?;
         let b2 = basis(&pair.target, kmax.max(k2))?;
         let mut push = |name: String, map: &PreciseMap| -> R<()> {
-            let mp = MapPoints::from_precise(map);
-            let inputs = EvalInputs {
-                ground_truth: Some(&pair.ground_truth),
-                distances: Some(&fields),
-                ..Default::default()
-            };
-            let r = evaluate(
-                &pair.source,
-                &pair.target,
-                &mp,
-                &inputs,
-                &EvalOptions::default(),
-            )
-            .map_err(s)?;
+            let r = report(&pair, map, &fields)?;
             let e = acc.entry(name).or_default();
             e.0.extend(r.geodesic_error.ok_or("no gt")?.per_row);
             e.1.push(r.conformal_distortion.median);
@@ -752,20 +748,7 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
             ("BIM + DND denoise + 5 ICP", &den_icp),
             ("WKSini_direct_BCICP (published)", &bc),
         ] {
-            let mp = MapPoints::from_precise(m);
-            let inputs = EvalInputs {
-                ground_truth: Some(&pair.ground_truth),
-                distances: Some(&fields),
-                ..Default::default()
-            };
-            let r = evaluate(
-                &pair.source,
-                &pair.target,
-                &mp,
-                &inputs,
-                &EvalOptions::default(),
-            )
-            .map_err(s)?;
+            let r = report(&pair, m, &fields)?;
             let g = r.geodesic_error.ok_or("gt")?;
             let e = acc.entry(name).or_default();
             e.0.extend(g.per_row);

@@ -20,6 +20,18 @@ pub struct MeshFlags {
     pub repair: bool,
 }
 
+/// Precomputed bases (`.npz` from `noniso basis`) for the source and the target; computed when
+/// absent.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BasisFlags {
+    /// Precomputed source basis (.npz from `noniso basis`).
+    #[arg(long)]
+    pub basis_src: Option<PathBuf>,
+    /// Precomputed target basis (.npz).
+    #[arg(long)]
+    pub basis_tgt: Option<PathBuf>,
+}
+
 /// Loads a mesh with the flags' policy and scales it to unit total area (functional maps and
 /// bases are defined on unit-area meshes so that C12 files do not depend on units).
 pub fn load_mesh(path: &Path, flags: &MeshFlags) -> Result<TriMesh, CliError> {

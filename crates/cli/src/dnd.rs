@@ -10,7 +10,7 @@ use noniso_refine::dnd::{DndOptions, DndResult, Recovery, deblur, denoise};
 use noniso_refine::fmap::{vertex_map_adjoint, vertex_map_obcs12};
 use serde_json::{Value, json};
 
-use crate::common::{MeshFlags, basis_for, load_mesh, read_fmap, write_map};
+use crate::common::{BasisFlags, MeshFlags, basis_for, load_mesh, read_fmap, write_map};
 use crate::util::{CliError, print_json};
 
 /// Arguments of `noniso dnd`.
@@ -44,12 +44,8 @@ pub struct DndArgs {
     /// Vertex-to-vertex recovery (nearest vertex, §2.2.3) instead of the precise map.
     #[arg(long)]
     pub vertex: bool,
-    /// Precomputed source basis (.npz from `noniso basis`).
-    #[arg(long)]
-    pub basis_src: Option<PathBuf>,
-    /// Precomputed target basis (.npz).
-    #[arg(long)]
-    pub basis_tgt: Option<PathBuf>,
+    #[command(flatten)]
+    pub bases: BasisFlags,
     /// Output map (precise-map text; `.mtx` for Matrix Market; a vertex map with --vertex).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -112,15 +108,15 @@ pub fn run_dnd(a: DndArgs) -> Result<ExitCode, CliError> {
             .into());
         }
         c = c.subrows(0, k1).subcols(0, k2).to_owned();
-        let (b1, t1) = basis_for(&src, k1, a.basis_src.as_ref())?;
-        let (b2, t2) = basis_for(&tgt, k2, a.basis_tgt.as_ref())?;
+        let (b1, t1) = basis_for(&src, k1, a.bases.basis_src.as_ref())?;
+        let (b2, t2) = basis_for(&tgt, k2, a.bases.basis_tgt.as_ref())?;
         (deblur(&c, &b1, &b2, &tgt, &opts)?, t1 + t2, "deblur")
     } else {
         let mp = a.map.as_ref().expect("clap requires --fmap or --map");
         let noisy = maps::read_map(mp, &src, &tgt, a.one_based)?.to_precise(&tgt);
         let (k1, k2) = (a.k1.unwrap_or(60), a.k2.unwrap_or(50));
-        let (b1, t1) = basis_for(&src, k1, a.basis_src.as_ref())?;
-        let (b2, t2) = basis_for(&tgt, k2, a.basis_tgt.as_ref())?;
+        let (b1, t1) = basis_for(&src, k1, a.bases.basis_src.as_ref())?;
+        let (b2, t2) = basis_for(&tgt, k2, a.bases.basis_tgt.as_ref())?;
         (
             denoise(&noisy, &b1, &b2, &tgt, k1, k2, &opts)?,
             t1 + t2,
@@ -183,12 +179,8 @@ pub struct ConvertArgs {
     /// Recovery method.
     #[arg(long, value_enum, default_value_t = Method::Precise)]
     pub method: Method,
-    /// Precomputed source basis (.npz).
-    #[arg(long)]
-    pub basis_src: Option<PathBuf>,
-    /// Precomputed target basis (.npz).
-    #[arg(long)]
-    pub basis_tgt: Option<PathBuf>,
+    #[command(flatten)]
+    pub bases: BasisFlags,
     /// Output map: vertex map for nn/obcs12, precise map for precise (`.mtx` = Matrix Market).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -205,8 +197,8 @@ pub fn run_convert(a: ConvertArgs) -> Result<ExitCode, CliError> {
     let tgt = load_mesh(&a.tgt, &a.mesh_flags)?;
     let c = read_fmap(&a.fmap)?;
     let (k1, k2) = (c.nrows(), c.ncols());
-    let (b1, t1) = basis_for(&src, k1, a.basis_src.as_ref())?;
-    let (b2, t2) = basis_for(&tgt, k2, a.basis_tgt.as_ref())?;
+    let (b1, t1) = basis_for(&src, k1, a.bases.basis_src.as_ref())?;
+    let (b2, t2) = basis_for(&tgt, k2, a.bases.basis_tgt.as_ref())?;
     let t = Instant::now();
     let (map, vertex, extra) = match a.method {
         Method::Nn => (

@@ -11,7 +11,7 @@ use noniso_mesh::io::maps;
 use noniso_refine::fmap::{functional_map_from_landmarks, functional_map_from_precise};
 use serde_json::json;
 
-use crate::common::{MeshFlags, basis_for, load_mesh, write_fmap};
+use crate::common::{BasisFlags, MeshFlags, basis_for, load_mesh, write_fmap};
 use crate::util::{CliError, print_json};
 
 /// Arguments of `noniso fmap`.
@@ -36,12 +36,8 @@ pub struct Args {
     /// Target basis size.
     #[arg(long, default_value_t = 50)]
     pub k2: usize,
-    /// Precomputed source basis (.npz).
-    #[arg(long)]
-    pub basis_src: Option<PathBuf>,
-    /// Precomputed target basis (.npz).
-    #[arg(long)]
-    pub basis_tgt: Option<PathBuf>,
+    #[command(flatten)]
+    pub bases: BasisFlags,
     /// Output C12 (.npy, k1 × k2).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -56,8 +52,8 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let t0 = Instant::now();
     let src = load_mesh(&a.src, &a.mesh_flags)?;
     let tgt = load_mesh(&a.tgt, &a.mesh_flags)?;
-    let (b1, t1) = basis_for(&src, a.k1, a.basis_src.as_ref())?;
-    let (b2, t2) = basis_for(&tgt, a.k2, a.basis_tgt.as_ref())?;
+    let (b1, t1) = basis_for(&src, a.k1, a.bases.basis_src.as_ref())?;
+    let (b2, t2) = basis_for(&tgt, a.k2, a.bases.basis_tgt.as_ref())?;
     let (b1, b2) = (b1.truncate(a.k1), b2.truncate(a.k2));
     let t = Instant::now();
     let (c12, mode, n_landmarks) = if let Some(mp) = &a.map {
