@@ -5,6 +5,7 @@ mod bench_eigen;
 mod bench_gw;
 mod bench_mesh;
 mod bench_project;
+mod check_pyfm;
 mod data;
 mod pyenv;
 mod repro;
@@ -18,6 +19,7 @@ const USAGE: &str = "usage: cargo xtask <command>
 commands:
   ci                 what .ci/run does: fmt check, clippy, tests, quick real-data checks
   fixtures           regenerate fixtures/ from the generators in noniso-mesh
+  check pyfm         our C21 equals pyFM's FM_12 of the same map (pyFM in the venv)
   data check         load and validate every mesh under the data directory, print a table
   repro <id>         reproduce a figure/table of the thesis into docs/ (baselines, fig2.2, fig2.3,
                      fig2.5, fig2.9, fig2.11, sec2.3.2, heads)
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         ["data", "check", rest @ ..] => data::check(rest),
         ["fixtures"] => write_fixtures(),
         ["ci"] => ci(),
+        ["check", "pyfm", rest @ ..] => check_pyfm::run(rest),
         ["bench", "mesh", rest @ ..] => bench_mesh::run(rest),
         ["bench", "dnd", rest @ ..] => bench_dnd::run(rest),
         ["bench", "gw", rest @ ..] => bench_gw::run(&owned(rest)),

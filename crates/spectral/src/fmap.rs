@@ -118,17 +118,17 @@ impl FunctionalMap {
         nearest_rows(q.as_ref(), b2.evecs.as_ref().subcols(0, self.k2())).0
     }
 
-    /// Vertex map T12 of the original recovery of Ovsjanikov et al. 2012 (eq. 2.6): for every
-    /// vertex i of M1 the vertex j of M2 whose transported delta function C12 (Ψ2†)_{:,j} is
-    /// nearest to the delta function (Ψ1†)_{:,i} in R^{k1}.
+    /// Vertex map T12 of the original recovery of Ovsjanikov et al. 2012 (eq. 2.6) in the
+    /// orthonormal-basis form the thesis uses to relate it to eq. 2.4 (Ψ† replaced by Ψᵀ,
+    /// §2.1.3), which is also pyFM's default `FM_to_p2p`: for every vertex i of M1 the vertex j
+    /// of M2 whose row of Ψ2 C12ᵀ is nearest to the row (Ψ1)_i in R^{k1}. (The literal Ψ† = ΨᵀA
+    /// form would weight every row by its vertex area.)
     #[track_caller]
     pub fn to_vertex_map_obcs(&self, b1: &LaplaceBasis, b2: &LaplaceBasis) -> Vec<u32> {
         let (k1, k2) = (self.k1(), self.k2());
-        let q = Mat::<f64>::from_fn(b1.n_vertices(), k1, |i, j| b1.evecs[(i, j)] * b1.mass[i]);
-        let d2 = Mat::<f64>::from_fn(b2.n_vertices(), k2, |i, j| b2.evecs[(i, j)] * b2.mass[i]);
-        // Rows of (C12 Ψ2†)ᵀ = (Ψ2† )ᵀ C12ᵀ.
-        let pts = matmul(d2.as_ref(), self.c12.transpose());
-        nearest_rows(q.as_ref(), pts.as_ref()).0
+        let q = b1.evecs.as_ref().subcols(0, k1);
+        let pts = matmul(b2.evecs.as_ref().subcols(0, k2), self.c12.transpose());
+        nearest_rows(q, pts.as_ref()).0
     }
 
     /// Transfers a function on M2 to M1: Ψ1 C12 Ψ2† f2.
