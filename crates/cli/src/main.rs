@@ -7,6 +7,7 @@ mod demo;
 mod dnd;
 mod eval;
 mod fmap;
+mod gw;
 mod info;
 mod util;
 
@@ -39,6 +40,8 @@ enum Command {
     Dnd(dnd::DndArgs),
     /// Geodesic error, conformal/area distortion, coverage and reversibility of a map.
     Eval(eval::EvalArgs),
+    /// Entropic Gromov–Wasserstein plan between two shapes or a shape and the distorted grid.
+    Gw(gw::Args),
     /// Texture-transfer picture: target | source with the texture pulled back through the map.
     Render(eval::RenderArgs),
 }
@@ -54,6 +57,7 @@ fn main() -> ExitCode {
         Command::Dnd(a) => dnd::run_dnd(a),
         Command::Eval(a) => eval::run_eval(a),
         Command::Render(a) => eval::run_render(a),
+        Command::Gw(a) => gw::run(a),
     };
     match res {
         Ok(code) => code,

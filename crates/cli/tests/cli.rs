@@ -135,3 +135,32 @@ fn basis_writes_an_npz_with_the_documented_arrays() {
     let names: Vec<&str> = arrays.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["evals", "evecs", "mass"]);
 }
+
+#[test]
+fn gw_plan_between_a_shape_and_the_grid() {
+    let out = tmp("plan.npy");
+    let v = json(
+        &bin()
+            .arg("gw")
+            .arg(fixture("bumpy_sphere.off"))
+            .args([
+                "--grid",
+                "8",
+                "--points",
+                "60",
+                "--iterations",
+                "10",
+                "--json",
+                "-o",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["n0"], 64);
+    assert_eq!(v["n"], 60);
+    assert!(v["gw_objective"].as_f64().unwrap().is_finite());
+    let plan = noniso_mesh::io::npy::read_npy(&out).unwrap();
+    assert_eq!(plan.shape, vec![64, 60]);
+    assert!(plan.data.iter().all(|x| x.is_finite() && *x >= 0.0));
+}
