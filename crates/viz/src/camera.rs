@@ -3,7 +3,7 @@
 
 use noniso_mesh::TriMesh;
 
-use crate::vec3::{cross, dot, normalize, sub};
+use noniso_mesh::geometry::{cross, dot, normalize, sub};
 
 /// Viewing direction. Angles are in degrees; the front view looks along −z (camera on the +z
 /// side), with +y up and +x to the right.

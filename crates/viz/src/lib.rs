@@ -26,7 +26,6 @@ pub mod image;
 pub mod raster;
 pub mod texture;
 pub mod transfer;
-mod vec3;
 
 pub use camera::{Camera, Frame, View};
 pub use colormap::{ColorMap, scalar_colors};

@@ -9,7 +9,7 @@ use crate::camera::{Camera, Frame, View};
 use crate::error::{Result, VizError};
 use crate::image::{Image, to_rgb8};
 use crate::texture::Texture;
-use crate::vec3::{dot, normalize};
+use noniso_mesh::geometry::{dot, normalize};
 
 /// What colours the surface before lighting.
 #[derive(Clone, Copy)]

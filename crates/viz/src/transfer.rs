@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::image::Image;
 use crate::raster::{RenderOptions, Shading, render};
 use crate::texture::Checkerboard;
-use crate::vec3::{dot, normalize, sub};
+use noniso_mesh::geometry::{dot, normalize, sub};
 
 /// A map from a source mesh M1 to a target mesh M2 through which per-vertex attributes of the
 /// target are pulled back to the source: f1 = P12 f2.
