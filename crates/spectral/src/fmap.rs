@@ -156,6 +156,15 @@ pub struct FmapEstimateOptions {
     /// Scale every descriptor column to unit A-norm (the same factor on both shapes, from M1).
     /// Default true.
     pub normalize: bool,
+    /// Weight of descriptor-operator commutativity (Nogneng & Ovsjanikov 2017)
+    /// ½ Σ_f ‖C12 O2_f − O1_f C12‖²_F with O_f = Ψ† diag(f) Ψ, the multiplication by descriptor
+    /// f in the reduced basis. Default 0: §2.3.1 uses WKS and the landmark WKM "without any
+    /// additional constraints" (pyFM's `fit` default is 1). When positive the energy is no
+    /// longer row separable and is minimized by conjugate gradients from the separable solution.
+    pub descr_comm_mu: f64,
+    /// Use every `descr_comm_stride`-th descriptor for the commutativity term (pyFM subsamples
+    /// descriptors the same way). Default 5.
+    pub descr_comm_stride: usize,
 }
 
 impl Default for FmapEstimateOptions {
@@ -164,6 +173,8 @@ impl Default for FmapEstimateOptions {
             descr_mu: 1e-1,
             lap_mu: 1e-3,
             normalize: true,
+            descr_comm_mu: 0.0,
+            descr_comm_stride: 5,
         }
     }
 }
@@ -250,7 +261,111 @@ pub fn estimate_from_descriptors(
             c[(i, a)] = sol[(a, 0)];
         }
     }
+    if opts.descr_comm_mu > 0.0 {
+        let stride = opts.descr_comm_stride.max(1);
+        let ops: Vec<(Mat<f64>, Mat<f64>)> = (0..d)
+            .step_by(stride)
+            .map(|j| {
+                let f1j: Vec<f64> = (0..g1.nrows()).map(|i| g1[(i, j)]).collect();
+                let f2j: Vec<f64> = (0..g2.nrows()).map(|i| g2[(i, j)]).collect();
+                (
+                    multiplication_operator(b1, &f1j),
+                    multiplication_operator(b2, &f2j),
+                )
+            })
+            .collect();
+        let lap = Mat::<f64>::from_fn(k1, k2, |i, j| opts.lap_mu * dmat[(i, j)] / dn);
+        c = commutativity_cg(
+            &c,
+            &gram,
+            &rhs,
+            &lap,
+            &ops,
+            opts.descr_mu,
+            opts.descr_comm_mu,
+        )?;
+    }
     Ok(FunctionalMap { c12: c })
+}
+
+/// O_f = Ψ† diag(f) Ψ = Ψᵀ A diag(f) Ψ (k × k): multiplication by f in the reduced basis.
+fn multiplication_operator(b: &LaplaceBasis, f: &[f64]) -> Mat<f64> {
+    let af = Mat::<f64>::from_fn(b.n_vertices(), b.k(), |i, j| {
+        b.mass[i] * f[i] * b.evecs[(i, j)]
+    });
+    matmul_tn(b.evecs.as_ref(), af.as_ref())
+}
+
+/// Hessian of the full energy applied to C: μd C B2B2ᵀ + Λ∘C + μc Σ_f [R_f O2ᵀ − O1ᵀ R_f] with
+/// R_f = C O2_f − O1_f C (the gradient of ½ Σ_f ‖R_f‖²).
+fn hessian_apply(
+    c: &Mat<f64>,
+    gram: &Mat<f64>,
+    lap: &Mat<f64>,
+    ops: &[(Mat<f64>, Mat<f64>)],
+    mu_d: f64,
+    mu_c: f64,
+) -> Mat<f64> {
+    // gram = B2 B2ᵀ (k2 × k2, symmetric).
+    let mut h = matmul(c.as_ref(), gram.as_ref()) * faer::Scale(mu_d);
+    for i in 0..c.nrows() {
+        for j in 0..c.ncols() {
+            h[(i, j)] += lap[(i, j)] * c[(i, j)];
+        }
+    }
+    for (o1, o2) in ops {
+        let r = matmul(c.as_ref(), o2.as_ref()) - matmul(o1.as_ref(), c.as_ref());
+        let g = matmul(r.as_ref(), o2.transpose()) - matmul(o1.transpose(), r.as_ref());
+        h += g * faer::Scale(mu_c);
+    }
+    h
+}
+
+/// Minimizes the quadratic energy with the commutativity term by conjugate gradients (the
+/// Hessian is symmetric positive semi-definite), starting from the separable solution `c0`.
+fn commutativity_cg(
+    c0: &Mat<f64>,
+    gram: &Mat<f64>,
+    rhs: &Mat<f64>,
+    lap: &Mat<f64>,
+    ops: &[(Mat<f64>, Mat<f64>)],
+    mu_d: f64,
+    mu_c: f64,
+) -> Result<Mat<f64>> {
+    let b = rhs.transpose().to_owned() * faer::Scale(mu_d); // k1 × k2 = μd B1 B2ᵀ
+    let dotm = |x: &Mat<f64>, y: &Mat<f64>| -> f64 {
+        (0..x.ncols())
+            .map(|j| (0..x.nrows()).map(|i| x[(i, j)] * y[(i, j)]).sum::<f64>())
+            .sum()
+    };
+    let mut x = c0.clone();
+    let mut r = &b - hessian_apply(&x, gram, lap, ops, mu_d, mu_c);
+    let mut p = r.clone();
+    let mut rr = dotm(&r, &r);
+    let bnorm = dotm(&b, &b).sqrt().max(1e-300);
+    for _ in 0..(4 * x.nrows() * x.ncols()).max(100) {
+        if rr.sqrt() <= 1e-10 * bnorm {
+            break;
+        }
+        let hp = hessian_apply(&p, gram, lap, ops, mu_d, mu_c);
+        let php = dotm(&p, &hp);
+        if php.is_nan() || php <= 0.0 {
+            break;
+        }
+        let alpha = rr / php;
+        x += &p * faer::Scale(alpha);
+        r -= &hp * faer::Scale(alpha);
+        let rr_new = dotm(&r, &r);
+        p = &r + &p * faer::Scale(rr_new / rr);
+        rr = rr_new;
+    }
+    if x.has_nan() {
+        return Err(SpectralError::Factorization {
+            what: "descriptor-commutativity system".into(),
+            message: "conjugate gradients produced NaN".into(),
+        });
+    }
+    Ok(x)
 }
 
 /// One iteration of a refinement.

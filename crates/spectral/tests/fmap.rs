@@ -247,3 +247,56 @@ fn zoomout_reduces_the_error_of_a_descriptor_map_on_a_non_isometric_pair() {
     assert!(ez < 0.8 * e0, "zoomout {ez} vs initial {e0}");
     assert_eq!(z.history.last().unwrap().k1, 40);
 }
+
+/// Σ_f ‖C O2_f − O1_f C‖²_F with O_f = Ψᵀ A diag(f) Ψ, computed independently of the crate.
+fn commutativity_residual(
+    c: &Mat<f64>,
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    f1: &Mat<f64>,
+    f2: &Mat<f64>,
+    stride: usize,
+) -> f64 {
+    let op = |b: &LaplaceBasis, f: &Mat<f64>, j: usize| {
+        Mat::<f64>::from_fn(b.k(), b.k(), |a, bb| {
+            (0..b.n_vertices())
+                .map(|i| b.evecs[(i, a)] * b.mass[i] * f[(i, j)] * b.evecs[(i, bb)])
+                .sum()
+        })
+    };
+    let mut total = 0.0;
+    for j in (0..f1.ncols()).step_by(stride) {
+        let (o1, o2) = (op(b1, f1, j), op(b2, f2, j));
+        let r = c * &o2 - &o1 * c;
+        total += (0..r.nrows())
+            .map(|i| (0..r.ncols()).map(|k| r[(i, k)].powi(2)).sum::<f64>())
+            .sum::<f64>();
+    }
+    total
+}
+
+#[test]
+fn descriptor_commutativity_term_lowers_the_commutativity_residual() {
+    let pair = sphere_pair(2, 10, 20);
+    let (b1, _) = LaplaceBasis::compute(&pair.source, 12, &EigenOptions::default()).unwrap();
+    let (b2, _) = LaplaceBasis::compute(&pair.target, 12, &EigenOptions::default()).unwrap();
+    let o = WksOptions::default();
+    let (f1, f2) = (wks(&b1, &o), wks(&b2, &o));
+    let mut opts = FmapEstimateOptions::default();
+    opts.normalize = false;
+    let c0 = estimate_from_descriptors(&b1, &b2, f1.as_ref(), f2.as_ref(), &opts)
+        .unwrap()
+        .c12;
+    opts.descr_comm_mu = 1.0;
+    opts.descr_comm_stride = 10;
+    let c1 = estimate_from_descriptors(&b1, &b2, f1.as_ref(), f2.as_ref(), &opts)
+        .unwrap()
+        .c12;
+    let (r0, r1) = (
+        commutativity_residual(&c0, &b1, &b2, &f1, &f2, 10),
+        commutativity_residual(&c1, &b1, &b2, &f1, &f2, 10),
+    );
+    eprintln!("commutativity residual: without {r0:.4e}, with {r1:.4e}");
+    // The exact minimizer of D + μR has R ≤ R at the minimizer of D alone; strictly here.
+    assert!(r1 < 0.9 * r0, "residual with the term {r1} vs without {r0}");
+}
