@@ -165,6 +165,12 @@ pub struct FmapEstimateOptions {
     /// Use every `descr_comm_stride`-th descriptor for the commutativity term (pyFM subsamples
     /// descriptors the same way). Default 5.
     pub descr_comm_stride: usize,
+    /// Weight of the orientation-preserving term (Ren et al. 2018) ½ Σ_f ‖C12 R2_f − R1_f C12‖²_F
+    /// with R_f = Ψ† ⟨n × ∇f, ∇·⟩ Ψ, the derivative along the rotated descriptor gradient
+    /// (same descriptor subsampling as the commutativity term). Default 0 (pyFM's default is
+    /// 0 too). Needs the meshes: use [`estimate_from_descriptors_on_meshes`]; negative values
+    /// ask for orientation-reversing maps (intrinsic symmetries).
+    pub orient_mu: f64,
 }
 
 impl Default for FmapEstimateOptions {
@@ -175,6 +181,7 @@ impl Default for FmapEstimateOptions {
             normalize: true,
             descr_comm_mu: 0.0,
             descr_comm_stride: 5,
+            orient_mu: 0.0,
         }
     }
 }
@@ -193,6 +200,50 @@ pub fn estimate_from_descriptors(
     f2: MatRef<'_, f64>,
     opts: &FmapEstimateOptions,
 ) -> Result<FunctionalMap> {
+    estimate_impl(b1, b2, None, f1, f2, opts)
+}
+
+/// [`estimate_from_descriptors`] with the meshes, which the orientation-preserving term
+/// ([`FmapEstimateOptions::orient_mu`]) needs for descriptor gradients and face normals.
+///
+/// # Errors
+/// As [`estimate_from_descriptors`], and if a mesh does not fit its basis.
+pub fn estimate_from_descriptors_on_meshes(
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    m1: &TriMesh,
+    m2: &TriMesh,
+    f1: MatRef<'_, f64>,
+    f2: MatRef<'_, f64>,
+    opts: &FmapEstimateOptions,
+) -> Result<FunctionalMap> {
+    for (m, b, w) in [(m1, b1, "source"), (m2, b2, "target")] {
+        if m.n_vertices() != b.n_vertices() {
+            return Err(SpectralError::Shape {
+                what: format!("{w} mesh"),
+                expected: format!("{} vertices (its basis)", b.n_vertices()),
+                got: format!("{} vertices", m.n_vertices()),
+            });
+        }
+    }
+    estimate_impl(b1, b2, Some((m1, m2)), f1, f2, opts)
+}
+
+fn estimate_impl(
+    b1: &LaplaceBasis,
+    b2: &LaplaceBasis,
+    meshes: Option<(&TriMesh, &TriMesh)>,
+    f1: MatRef<'_, f64>,
+    f2: MatRef<'_, f64>,
+    opts: &FmapEstimateOptions,
+) -> Result<FunctionalMap> {
+    if opts.orient_mu != 0.0 && meshes.is_none() {
+        return Err(SpectralError::Shape {
+            what: "orientation term".into(),
+            expected: "the meshes (estimate_from_descriptors_on_meshes)".into(),
+            got: "bases only".into(),
+        });
+    }
     if f1.nrows() != b1.n_vertices() || f2.nrows() != b2.n_vertices() || f1.ncols() != f2.ncols() {
         return Err(SpectralError::Shape {
             what: "descriptors".into(),
@@ -261,31 +312,81 @@ pub fn estimate_from_descriptors(
             c[(i, a)] = sol[(a, 0)];
         }
     }
+    let stride = opts.descr_comm_stride.max(1);
+    let column =
+        |g: &Mat<f64>, j: usize| -> Vec<f64> { (0..g.nrows()).map(|i| g[(i, j)]).collect() };
+    let mut ops: Vec<(Mat<f64>, Mat<f64>, f64)> = Vec::new();
     if opts.descr_comm_mu > 0.0 {
-        let stride = opts.descr_comm_stride.max(1);
-        let ops: Vec<(Mat<f64>, Mat<f64>)> = (0..d)
-            .step_by(stride)
-            .map(|j| {
-                let f1j: Vec<f64> = (0..g1.nrows()).map(|i| g1[(i, j)]).collect();
-                let f2j: Vec<f64> = (0..g2.nrows()).map(|i| g2[(i, j)]).collect();
-                (
-                    multiplication_operator(b1, &f1j),
-                    multiplication_operator(b2, &f2j),
-                )
-            })
-            .collect();
+        for j in (0..d).step_by(stride) {
+            ops.push((
+                multiplication_operator(b1, &column(&g1, j)),
+                multiplication_operator(b2, &column(&g2, j)),
+                opts.descr_comm_mu,
+            ));
+        }
+    }
+    if let (true, Some((m1, m2))) = (opts.orient_mu != 0.0, meshes) {
+        let (p1, p2) = (OrientationPrep::new(m1, b1), OrientationPrep::new(m2, b2));
+        let mu = opts.orient_mu.abs();
+        let sign = opts.orient_mu.signum();
+        for j in (0..d).step_by(stride) {
+            let o1 = p1.operator(&column(&g1, j));
+            let o2 = p2.operator(&column(&g2, j)) * faer::Scale(sign);
+            ops.push((o1, o2, mu));
+        }
+    }
+    if !ops.is_empty() {
         let lap = Mat::<f64>::from_fn(k1, k2, |i, j| opts.lap_mu * dmat[(i, j)] / dn);
-        c = commutativity_cg(
-            &c,
-            &gram,
-            &rhs,
-            &lap,
-            &ops,
-            opts.descr_mu,
-            opts.descr_comm_mu,
-        )?;
+        c = commutativity_cg(&c, &gram, &rhs, &lap, &ops, opts.descr_mu)?;
     }
     Ok(FunctionalMap { c12: c })
+}
+
+/// Per-mesh data of the orientation operators: face normals and areas, the face gradients of
+/// the basis functions and their face averages.
+struct OrientationPrep {
+    normals: Vec<[f64; 3]>,
+    areas: Vec<f64>,
+    grad: noniso_mesh::SparseMat,
+    /// ∇ψ_b on each face: rows 3f..3f+3, k columns.
+    grad_psi: Mat<f64>,
+    /// A_face · mean of ψ_a over the face corners (F × k).
+    avg_psi: Mat<f64>,
+}
+
+impl OrientationPrep {
+    fn new(m: &TriMesh, b: &LaplaceBasis) -> Self {
+        let grad = noniso_mesh::operators::face_gradient(m);
+        let grad_psi = crate::dense::sparse_times_dense(&grad, b.evecs.as_ref());
+        let areas = m.face_areas().to_vec();
+        let avg_psi = Mat::<f64>::from_fn(m.n_faces(), b.k(), |f, a| {
+            let t = m.faces()[f];
+            areas[f] * t.iter().map(|&v| b.evecs[(v as usize, a)]).sum::<f64>() / 3.0
+        });
+        Self {
+            normals: noniso_mesh::geometry::face_normals(m),
+            areas,
+            grad,
+            grad_psi,
+            avg_psi,
+        }
+    }
+
+    /// R_f (k × k): (R_f)_{ab} = Σ_faces A_face · avg(ψ_a) · ⟨n × ∇f, ∇ψ_b⟩, the reduced form of
+    /// g ↦ ⟨n × ∇f, ∇g⟩ tested against ψ_a.
+    fn operator(&self, f: &[f64]) -> Mat<f64> {
+        let gf = noniso_mesh::operators::spmv(&self.grad, f);
+        let nf = self.areas.len();
+        let k = self.grad_psi.ncols();
+        let s = Mat::<f64>::from_fn(nf, k, |face, bb| {
+            let g = [gf[3 * face], gf[3 * face + 1], gf[3 * face + 2]];
+            let x = noniso_mesh::geometry::cross(self.normals[face], g);
+            (0..3)
+                .map(|d| x[d] * self.grad_psi[(3 * face + d, bb)])
+                .sum()
+        });
+        matmul_tn(self.avg_psi.as_ref(), s.as_ref())
+    }
 }
 
 /// O_f = Ψ† diag(f) Ψ = Ψᵀ A diag(f) Ψ (k × k): multiplication by f in the reduced basis.
@@ -296,15 +397,14 @@ fn multiplication_operator(b: &LaplaceBasis, f: &[f64]) -> Mat<f64> {
     matmul_tn(b.evecs.as_ref(), af.as_ref())
 }
 
-/// Hessian of the full energy applied to C: μd C B2B2ᵀ + Λ∘C + μc Σ_f [R_f O2ᵀ − O1ᵀ R_f] with
-/// R_f = C O2_f − O1_f C (the gradient of ½ Σ_f ‖R_f‖²).
+/// Hessian of the full energy applied to C: μd C B2B2ᵀ + Λ∘C + Σ_f μ_f [R_f O2ᵀ − O1ᵀ R_f] with
+/// R_f = C O2_f − O1_f C (the gradient of ½ Σ_f μ_f ‖R_f‖²).
 fn hessian_apply(
     c: &Mat<f64>,
     gram: &Mat<f64>,
     lap: &Mat<f64>,
-    ops: &[(Mat<f64>, Mat<f64>)],
+    ops: &[(Mat<f64>, Mat<f64>, f64)],
     mu_d: f64,
-    mu_c: f64,
 ) -> Mat<f64> {
     // gram = B2 B2ᵀ (k2 × k2, symmetric).
     let mut h = matmul(c.as_ref(), gram.as_ref()) * faer::Scale(mu_d);
@@ -313,10 +413,10 @@ fn hessian_apply(
             h[(i, j)] += lap[(i, j)] * c[(i, j)];
         }
     }
-    for (o1, o2) in ops {
+    for (o1, o2, mu) in ops {
         let r = matmul(c.as_ref(), o2.as_ref()) - matmul(o1.as_ref(), c.as_ref());
         let g = matmul(r.as_ref(), o2.transpose()) - matmul(o1.transpose(), r.as_ref());
-        h += g * faer::Scale(mu_c);
+        h += g * faer::Scale(*mu);
     }
     h
 }
@@ -328,9 +428,8 @@ fn commutativity_cg(
     gram: &Mat<f64>,
     rhs: &Mat<f64>,
     lap: &Mat<f64>,
-    ops: &[(Mat<f64>, Mat<f64>)],
+    ops: &[(Mat<f64>, Mat<f64>, f64)],
     mu_d: f64,
-    mu_c: f64,
 ) -> Result<Mat<f64>> {
     let b = rhs.transpose().to_owned() * faer::Scale(mu_d); // k1 × k2 = μd B1 B2ᵀ
     let dotm = |x: &Mat<f64>, y: &Mat<f64>| -> f64 {
@@ -339,7 +438,7 @@ fn commutativity_cg(
             .sum()
     };
     let mut x = c0.clone();
-    let mut r = &b - hessian_apply(&x, gram, lap, ops, mu_d, mu_c);
+    let mut r = &b - hessian_apply(&x, gram, lap, ops, mu_d);
     let mut p = r.clone();
     let mut rr = dotm(&r, &r);
     let bnorm = dotm(&b, &b).sqrt().max(1e-300);
@@ -347,7 +446,7 @@ fn commutativity_cg(
         if rr.sqrt() <= 1e-10 * bnorm {
             break;
         }
-        let hp = hessian_apply(&p, gram, lap, ops, mu_d, mu_c);
+        let hp = hessian_apply(&p, gram, lap, ops, mu_d);
         let php = dotm(&p, &hp);
         if php.is_nan() || php <= 0.0 {
             break;
@@ -547,4 +646,25 @@ pub fn zoomout(
         history,
         converged: true,
     })
+}
+
+/// The orientation operator of a function f in the reduced basis (k × k):
+/// (R_f)_{ab} = Σ_faces A_face · avg(ψ_a) · ⟨n × ∇f, ∇ψ_b⟩ (Ren et al. 2018), as used by
+/// [`FmapEstimateOptions::orient_mu`].
+///
+/// # Panics
+/// If `f` or the basis does not have one entry per vertex of `mesh`.
+#[track_caller]
+pub fn orientation_operator(mesh: &TriMesh, basis: &LaplaceBasis, f: &[f64]) -> Mat<f64> {
+    assert_eq!(
+        f.len(),
+        mesh.n_vertices(),
+        "orientation_operator: f has the wrong length"
+    );
+    assert_eq!(
+        basis.n_vertices(),
+        mesh.n_vertices(),
+        "orientation_operator: basis does not fit the mesh"
+    );
+    OrientationPrep::new(mesh, basis).operator(f)
 }

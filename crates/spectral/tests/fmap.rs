@@ -300,3 +300,68 @@ fn descriptor_commutativity_term_lowers_the_commutativity_residual() {
     // The exact minimizer of D + μR has R ≤ R at the minimizer of D alone; strictly here.
     assert!(r1 < 0.9 * r0, "residual with the term {r1} vs without {r0}");
 }
+
+#[test]
+fn orientation_operator_vanishes_on_its_own_function_and_the_term_lowers_its_residual() {
+    use noniso_spectral::fmap::{estimate_from_descriptors_on_meshes, orientation_operator};
+    let pair = sphere_pair(2, 10, 20);
+    let (b1, _) = LaplaceBasis::compute(&pair.source, 12, &EigenOptions::default()).unwrap();
+    let (b2, _) = LaplaceBasis::compute(&pair.target, 12, &EigenOptions::default()).unwrap();
+    // ⟨n × ∇ψ, ∇ψ⟩ = 0 on every face, so column 3 of R_{ψ3} is zero while others are not.
+    let psi3: Vec<f64> = (0..b1.n_vertices()).map(|i| b1.evecs[(i, 3)]).collect();
+    let r = orientation_operator(&pair.source, &b1, &psi3);
+    let col = |j: usize| {
+        (0..r.nrows())
+            .map(|i| r[(i, j)].powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    assert!(
+        col(3) < 1e-12 * col(2).max(col(1)),
+        "col3 {} col2 {}",
+        col(3),
+        col(2)
+    );
+    assert!(col(2) > 1e-6);
+    // The term lowers Σ_f ‖C R2_f − R1_f C‖² (exact minimizers of D and D + μR).
+    let o = WksOptions::default();
+    let (f1, f2) = (wks(&b1, &o), wks(&b2, &o));
+    let mut opts = FmapEstimateOptions::default();
+    opts.normalize = false;
+    opts.descr_comm_stride = 10;
+    let c0 = estimate_from_descriptors(&b1, &b2, f1.as_ref(), f2.as_ref(), &opts)
+        .unwrap()
+        .c12;
+    opts.orient_mu = 1.0;
+    assert!(estimate_from_descriptors(&b1, &b2, f1.as_ref(), f2.as_ref(), &opts).is_err());
+    let c1 = estimate_from_descriptors_on_meshes(
+        &b1,
+        &b2,
+        &pair.source,
+        &pair.target,
+        f1.as_ref(),
+        f2.as_ref(),
+        &opts,
+    )
+    .unwrap()
+    .c12;
+    let resid = |c: &Mat<f64>| {
+        let mut t = 0.0;
+        for j in (0..f1.ncols()).step_by(10) {
+            let g1: Vec<f64> = (0..f1.nrows()).map(|i| f1[(i, j)]).collect();
+            let g2: Vec<f64> = (0..f2.nrows()).map(|i| f2[(i, j)]).collect();
+            let (r1, r2) = (
+                orientation_operator(&pair.source, &b1, &g1),
+                orientation_operator(&pair.target, &b2, &g2),
+            );
+            let d = c * &r2 - &r1 * c;
+            t += (0..d.nrows())
+                .map(|i| (0..d.ncols()).map(|k| d[(i, k)].powi(2)).sum::<f64>())
+                .sum::<f64>();
+        }
+        t
+    };
+    let (e0, e1) = (resid(&c0), resid(&c1));
+    eprintln!("orientation residual: without {e0:.4e}, with {e1:.4e}");
+    assert!(e1 < 0.9 * e0, "with {e1} vs without {e0}");
+}
