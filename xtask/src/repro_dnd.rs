@@ -7,7 +7,6 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use faer::Mat;
 use noniso_eval::{
     Curve, Dataset, DatasetPaths, EvalInputs, EvalOptions, GroundTruth, MapPoints, Pair,
     PlotOptions, Series, TargetDistances, evaluate, read_test_pairs, write_curves_png,
@@ -805,7 +804,6 @@ fn sec2_3_2(args: &[&str]) -> R<()> {
     );
     write_section("25_sec2.3.2", &md)?;
     println!("{md}");
-    let _ = Mat::<f64>::zeros(0, 0);
     Ok(())
 }
 

@@ -22,7 +22,7 @@ use noniso_project::{EmbeddedMesh, ProjectOptions, ProjectionStats, Projector};
 use noniso_spectral::LaplaceBasis;
 
 use crate::error::{RefineError, Result};
-use crate::fmap::{check_c12, check_k, functional_map_from_precise, rows_of, to_rows};
+use crate::fmap::{check_c12, check_fmap, check_k, functional_map_from_precise, rows_of, to_rows};
 
 /// How a pointwise map is recovered from a functional map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -224,10 +224,7 @@ pub fn deblur_icp(
     opts: &DndOptions,
 ) -> Result<DndResult> {
     let t0 = Instant::now();
-    let (k1, k2) = (c12.nrows(), c12.ncols());
-    check_k(basis1, k1, "source")?;
-    check_k(basis2, k2, "target")?;
-    check_c12(c12, k1, k2)?;
+    let (k1, k2) = check_fmap(c12, basis1, basis2)?;
     let emb = Embedding::new(target, basis2, k2)?;
     let t = Instant::now();
     let proj = Projector::new(&emb.emb, &opts.project);
@@ -392,10 +389,7 @@ pub fn deblur_consistent(
             "alpha must be in (0, 1], got {alpha}"
         )));
     }
-    let (k1, k2) = (c12.nrows(), c12.ncols());
-    check_k(basis1, k1, "source")?;
-    check_k(basis2, k2, "target")?;
-    check_c12(c12, k1, k2)?;
+    let (k1, k2) = check_fmap(c12, basis1, basis2)?;
     check_c12(c21, k2, k1)?;
     let (mut c12, mut c21) = (c12.clone(), c21.clone());
     let mut res = None;

@@ -127,6 +127,19 @@ pub(crate) fn check_c12(c12: &Mat<f64>, k1: usize, k2: usize) -> Result<()> {
     Ok(())
 }
 
+/// Checks C12 (k1 × k2) against both bases and for finite entries; returns (k1, k2).
+pub(crate) fn check_fmap(
+    c12: &Mat<f64>,
+    basis1: &LaplaceBasis,
+    basis2: &LaplaceBasis,
+) -> Result<(usize, usize)> {
+    let (k1, k2) = (c12.nrows(), c12.ncols());
+    check_k(basis1, k1, "source")?;
+    check_k(basis2, k2, "target")?;
+    check_c12(c12, k1, k2)?;
+    Ok((k1, k2))
+}
+
 /// Row-major n × k buffer of a dense matrix.
 pub(crate) fn to_rows(m: &Mat<f64>) -> Vec<f64> {
     let (n, k) = (m.nrows(), m.ncols());
@@ -162,10 +175,7 @@ pub fn vertex_map_adjoint(
     basis2: &LaplaceBasis,
     target: &TriMesh,
 ) -> Result<VertexMap> {
-    let (k1, k2) = (c12.nrows(), c12.ncols());
-    check_k(basis1, k1, "source")?;
-    check_k(basis2, k2, "target")?;
-    check_c12(c12, k1, k2)?;
+    let (k1, k2) = check_fmap(c12, basis1, basis2)?;
     let psi1 = Mat::from_fn(basis1.n_vertices(), k1, |i, j| basis1.evecs[(i, j)]);
     let q = &psi1 * c12;
     let targets = nearest(rows_of(basis2, k2), k2, &to_rows(&q), target.faces())?;
@@ -182,10 +192,7 @@ pub fn vertex_map_obcs12(
     basis2: &LaplaceBasis,
     target: &TriMesh,
 ) -> Result<VertexMap> {
-    let (k1, k2) = (c12.nrows(), c12.ncols());
-    check_k(basis1, k1, "source")?;
-    check_k(basis2, k2, "target")?;
-    check_c12(c12, k1, k2)?;
+    let (k1, k2) = check_fmap(c12, basis1, basis2)?;
     let psi2 = Mat::from_fn(basis2.n_vertices(), k2, |i, j| basis2.evecs[(i, j)]);
     let pts = &psi2 * c12.transpose();
     let targets = nearest(to_rows(&pts), k1, &rows_of(basis1, k1), target.faces())?;
