@@ -13,9 +13,11 @@
 //! | [`eval`] | noniso-eval | geodesic error, distortion, dataset readers |
 //! | [`viz`] | noniso-viz | software-rasterized renders, texture transfer |
 //! | [`gw`] | noniso-gw | entropic Gromov–Wasserstein and its metric gradient |
+//! | [`gwcnn`] | noniso-gwcnn | GWCNN classifier, datasets, splits, accuracy / mAP |
 
 pub use noniso_eval as eval;
 pub use noniso_gw as gw;
+pub use noniso_gwcnn as gwcnn;
 pub use noniso_mesh as mesh;
 pub use noniso_project as project;
 pub use noniso_refine as refine;

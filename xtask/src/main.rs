@@ -10,6 +10,7 @@ mod data;
 mod pyenv;
 mod repro;
 mod repro_dnd;
+mod repro_gw;
 mod suite;
 
 use std::process::ExitCode;

@@ -2,6 +2,7 @@
 //! self-describing machine-readable result on stdout.
 
 mod basis;
+mod classify;
 mod common;
 mod demo;
 mod dnd;
@@ -42,6 +43,9 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Entropic Gromov–Wasserstein plan between two shapes or a shape and the distorted grid.
     Gw(gw::Args),
+    /// GWCNN shape classification (thesis §5.3): `train` a model on a labelled folder of meshes,
+    /// `eval` its accuracy and retrieval mAP.
+    Classify(classify::Args),
     /// Texture-transfer picture: target | source with the texture pulled back through the map.
     Render(eval::RenderArgs),
 }
@@ -58,6 +62,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval::run_eval(a),
         Command::Render(a) => eval::run_render(a),
         Command::Gw(a) => gw::run(a),
+        Command::Classify(a) => classify::run(a),
     };
     match res {
         Ok(code) => code,

@@ -164,3 +164,93 @@ fn gw_plan_between_a_shape_and_the_grid() {
     assert_eq!(plan.shape, vec![64, 60]);
     assert!(plan.data.iter().all(|x| x.is_finite() && *x >= 0.0));
 }
+
+#[test]
+fn classify_train_then_eval_on_a_fixture_dataset() {
+    // Two classes of fixture meshes: spheres/ellipsoids vs tori, several copies each under
+    // different names (the split needs >= 2 per class).
+    let dir = std::env::temp_dir().join(format!("noniso-cli-classify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut labels = String::new();
+    for (i, (mesh, class)) in [
+        ("ellipsoid.off", "blob"),
+        ("icosphere3.off", "blob"),
+        ("bumpy_sphere.off", "blob"),
+        ("ellipsoid.off", "blob"),
+        ("torus.off", "ring"),
+        ("torus.off", "ring"),
+        ("torus.off", "ring"),
+        ("torus.off", "ring"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let name = format!("s{i}.off");
+        std::fs::copy(fixture(mesh), dir.join(&name)).unwrap();
+        labels.push_str(&format!("{name} {class}\n"));
+    }
+    std::fs::write(dir.join("labels.txt"), labels).unwrap();
+    let model = dir.join("model.npz");
+    let v = json(
+        &bin()
+            .args(["classify", "train"])
+            .arg(&dir)
+            .args(["-o"])
+            .arg(&model)
+            .args([
+                "--points",
+                "48",
+                "--side",
+                "8",
+                "--features",
+                "gc,cf",
+                "--siamese-epochs",
+                "1",
+                "--epochs",
+                "5",
+                "--json",
+            ])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["command"], "classify train");
+    assert_eq!(v["train_shapes"], 4);
+    assert_eq!(v["dataset"]["classes"][1], "ring");
+    assert!(v["metric_learning"]["margin"].as_f64().unwrap() > 0.0);
+    assert!(v["timings"]["total_s"].as_f64().unwrap() > 0.0);
+    assert!(model.is_file());
+    let e = json(
+        &bin()
+            .args(["classify", "eval"])
+            .arg(&dir)
+            .args(["--model"])
+            .arg(&model)
+            .arg("--json")
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(e["n_test"], 4);
+    let acc = e["accuracy"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&acc));
+    assert!(e["retrieval"]["map"].as_f64().unwrap() > 0.0);
+    assert_eq!(e["predictions"].as_array().unwrap().len(), 4);
+    // Unknown feature and missing labels file: clear errors.
+    let out = bin()
+        .args(["classify", "train"])
+        .arg(&dir)
+        .args(["-o", "/dev/null", "--features", "gc,hks"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown feature `hks`"));
+    let out = bin()
+        .args(["classify", "eval"])
+        .arg(dir.join("nowhere"))
+        .args(["--model"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("labels.txt"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

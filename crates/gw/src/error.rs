@@ -74,6 +74,9 @@ pub enum GwError {
     /// Error from the mesh crate (solving the conformal-factor Poisson problem, ...).
     #[error(transparent)]
     Mesh(#[from] noniso_mesh::MeshError),
+    /// Error from the spectral crate (the eigenpairs of the WKS feature).
+    #[error("WKS feature: {0}")]
+    Spectral(#[from] noniso_spectral::SpectralError),
     /// A sparse factorization failed.
     #[error("{what}: sparse factorization failed: {reason}")]
     Factorization {

@@ -9,7 +9,10 @@
 //! per connected component c (A_i the lumped vertex area). W is singular (constants per
 //! component): we pin one vertex per component, solve by sparse Cholesky, and shift φ to zero
 //! area-weighted mean per component. φ < 0 where the surface is more curved than average.
-//! (The first WKS entry, the third feature of §5.4, needs the spectral crate.)
+//!
+//! Wave Kernel Signature: the first entry (lowest log-energy) of the WKS of Aubry et al. 2011
+//! with `noniso-spectral`'s parameterization (unit-area scaling, 100 energies, variance 7),
+//! from the first [`FeatureOptions::wks_eigenpairs`] Laplace–Beltrami eigenpairs.
 
 use faer::Mat;
 use faer::Side;
@@ -139,19 +142,121 @@ pub fn vertex_conformal_factor(mesh: &TriMesh) -> Result<Vec<f64>> {
     Ok(phi)
 }
 
-/// The k = 2 intrinsic features of §5.2.2 available here, per sampled point (n × 2):
-/// column 0 Gaussian curvature (angle defect / lumped area), column 1 conformal factor, both
-/// linearly interpolated from the vertices with the samples' barycentric coordinates.
+/// The intrinsic per-point features of §5.4: Gaussian curvature (GC), conformal factor (CF)
+/// and the first WKS entry (WKS).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Feature {
+    /// Angle defect / lumped area.
+    GaussianCurvature,
+    /// Ben-Chen & Gotsman's conformal factor ([`vertex_conformal_factor`]).
+    ConformalFactor,
+    /// First entry of the Wave Kernel Signature ([`vertex_wks_first`]).
+    Wks,
+}
+
+impl Feature {
+    /// Short name used in files and tables: "gc", "cf", "wks".
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::GaussianCurvature => "gc",
+            Self::ConformalFactor => "cf",
+            Self::Wks => "wks",
+        }
+    }
+    /// Parses "gc", "cf" or "wks" (case-insensitive).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "gc" => Some(Self::GaussianCurvature),
+            "cf" => Some(Self::ConformalFactor),
+            "wks" => Some(Self::Wks),
+            _ => None,
+        }
+    }
+}
+
+/// Which features to compute, in order (columns of the feature matrix).
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct FeatureOptions {
+    /// Feature columns. Default GC, CF, WKS (§5.4, Table 5.3's first row).
+    pub features: Vec<Feature>,
+    /// Laplace–Beltrami eigenpairs used by the WKS. Default 100.
+    pub wks_eigenpairs: usize,
+}
+
+impl Default for FeatureOptions {
+    fn default() -> Self {
+        Self {
+            features: vec![
+                Feature::GaussianCurvature,
+                Feature::ConformalFactor,
+                Feature::Wks,
+            ],
+            wks_eigenpairs: 100,
+        }
+    }
+}
+
+/// First entry (lowest energy) of the Wave Kernel Signature at every vertex, from the first
+/// `k` eigenpairs (k is clamped to #V − 1).
+///
+/// # Errors
+/// [`GwError::Spectral`] if the eigenproblem fails (e.g. a degenerate mesh).
+pub fn vertex_wks_first(mesh: &TriMesh, k: usize) -> Result<Vec<f64>> {
+    use noniso_spectral::descriptors::{WksOptions, wks};
+    use noniso_spectral::{EigenOptions, LaplaceBasis};
+    let k = k.clamp(2, mesh.n_vertices().saturating_sub(1).max(2));
+    let (basis, _) = LaplaceBasis::compute(mesh, k, &EigenOptions::default())?;
+    let w = wks(&basis, &WksOptions::default());
+    Ok((0..mesh.n_vertices()).map(|v| w[(v, 0)]).collect())
+}
+
+/// Per-vertex values of the requested features (one Vec per feature).
+///
+/// # Errors
+/// As [`vertex_conformal_factor`] and [`vertex_wks_first`].
+pub fn vertex_features(mesh: &TriMesh, o: &FeatureOptions) -> Result<Vec<Vec<f64>>> {
+    o.features
+        .iter()
+        .map(|f| match f {
+            Feature::GaussianCurvature => Ok(vertex_gaussian_curvature(mesh)),
+            Feature::ConformalFactor => vertex_conformal_factor(mesh),
+            Feature::Wks => vertex_wks_first(mesh, o.wks_eigenpairs),
+        })
+        .collect()
+}
+
+/// The requested features per sampled point (n × #features), linearly interpolated from the
+/// vertices with the samples' barycentric coordinates.
+///
+/// # Errors
+/// As [`vertex_features`].
+pub fn shape_features_with(
+    mesh: &TriMesh,
+    shape: &SampledShape,
+    o: &FeatureOptions,
+) -> Result<Mat<f64>> {
+    let per_vertex = vertex_features(mesh, o)?;
+    Ok(Mat::from_fn(shape.points.len(), per_vertex.len(), |i, c| {
+        shape.points[i].interpolate(mesh, &per_vertex[c])
+    }))
+}
+
+/// Gaussian curvature and conformal factor per sampled point (n × 2): column 0 GC, column 1
+/// CF ([`shape_features_with`] with those two features; the WKS is omitted here because it
+/// needs an eigen-decomposition).
 ///
 /// # Errors
 /// As [`vertex_conformal_factor`].
 pub fn shape_features(mesh: &TriMesh, shape: &SampledShape) -> Result<Mat<f64>> {
-    let gc = vertex_gaussian_curvature(mesh);
-    let cf = vertex_conformal_factor(mesh)?;
-    Ok(Mat::from_fn(shape.points.len(), 2, |i, c| {
-        let f = if c == 0 { &gc } else { &cf };
-        shape.points[i].interpolate(mesh, f)
-    }))
+    shape_features_with(
+        mesh,
+        shape,
+        &FeatureOptions {
+            features: vec![Feature::GaussianCurvature, Feature::ConformalFactor],
+            ..FeatureOptions::default()
+        },
+    )
 }
 
 /// Per-column mean and standard deviation over all rows of all `features` (the training set),

@@ -4,7 +4,7 @@
 //! Sinkhorn projection and entropic Gromov–Wasserstein (Solomon et al. 2016, Alg. C.1), the
 //! gradient of a loss of the plan with respect to the target metric D0 by implicit
 //! differentiation (App. C), the "shapes to images" preprocessing of §5.2.2 and Siamese metric
-//! learning with the hinge loss (5.3). The CNN classifier of §5.3 is not part of this crate.
+//! learning with the hinge loss (5.3). The CNN classifier of §5.3 is in `noniso-gwcnn`.
 //!
 //! ## Conventions
 //! * A fuzzy map Γ is `n0 × n` (target grid × source shape) and is a *density* w.r.t. μ0 ⊗ μ:
@@ -48,7 +48,10 @@ pub mod sinkhorn;
 
 pub use dense::ColMat;
 pub use error::{GwError, Result};
-pub use features::{shape_features, standardize_features, vertex_conformal_factor};
+pub use features::{
+    Feature, FeatureOptions, shape_features, shape_features_with, standardize_features,
+    vertex_conformal_factor, vertex_features, vertex_wks_first,
+};
 pub use gradient::{BackwardInfo, GwGradient};
 pub use grid::{GridOptions, distorted_grid_points, grid_metric};
 pub use gw::{
@@ -60,7 +63,10 @@ pub use shapes::{
     SampledShape, SamplingOptions, knn_geodesic_distances, mesh_vertex_shape, point_cloud_shape,
     sample_shape,
 };
-pub use siamese::{SiameseHistory, SiameseOptions, hinge_loss, siamese_loss, train_siamese};
+pub use siamese::{
+    SiameseHistory, SiameseOptions, hinge_loss, siamese_loss, train_siamese,
+    train_siamese_with_progress,
+};
 pub use sinkhorn::{
     SinkhornInfo, SinkhornOptions, SinkhornResult, sinkhorn_projection, sinkhorn_projection_plain,
 };

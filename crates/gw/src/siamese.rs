@@ -59,6 +59,11 @@ pub struct SiameseOptions {
     /// takes one step per pair. true: full-batch gradient descent, one step per epoch on the
     /// mean loss over all pairs (deterministic; monotone for small steps).
     pub all_pairs: bool,
+    /// Keep the D0 of the epoch with the smallest training loss ("we use the Siamese network
+    /// with the smallest training error", §5.3) instead of the last one. In pair mode that is
+    /// D0 at the end of the epoch with the smallest mean loss (measured during the epoch); in
+    /// `all_pairs` mode the D0 the smallest loss was evaluated at. Default true.
+    pub keep_best: bool,
 }
 
 impl Default for SiameseOptions {
@@ -70,6 +75,7 @@ impl Default for SiameseOptions {
             epochs: 100,
             seed: 0,
             all_pairs: false,
+            keep_best: true,
         }
     }
 }
@@ -81,6 +87,8 @@ pub struct SiameseHistory {
     pub epoch_losses: Vec<f64>,
     /// Number of D0 updates.
     pub steps: usize,
+    /// Epoch (0-based) whose D0 was kept (the last one unless `keep_best`).
+    pub kept_epoch: usize,
 }
 
 /// One descent step on D0 with the symmetrized gradient (projected on symmetric matrices with
@@ -126,6 +134,20 @@ pub fn train_siamese(
     labels: &[usize],
     o: &SiameseOptions,
 ) -> Result<SiameseHistory> {
+    train_siamese_with_progress(layer, shapes, labels, o, &mut |_, _| {})
+}
+
+/// [`train_siamese`] calling `progress(epoch, mean loss)` after every epoch.
+///
+/// # Errors
+/// As [`train_siamese`].
+pub fn train_siamese_with_progress(
+    layer: &mut MetricAlignmentLayer,
+    shapes: &[LayerInput<'_>],
+    labels: &[usize],
+    o: &SiameseOptions,
+    progress: &mut dyn FnMut(usize, f64),
+) -> Result<SiameseHistory> {
     if shapes.len() < 2 || labels.len() != shapes.len() {
         return Err(GwError::TooFew {
             what: "train_siamese",
@@ -143,7 +165,8 @@ pub fn train_siamese(
     let mut rng = SmallRng::seed_from_u64(o.seed);
     let mut hist = SiameseHistory::default();
     let mut order: Vec<usize> = (0..shapes.len()).collect();
-    for _ in 0..o.epochs {
+    let mut best: Option<(f64, Mat<f64>, usize)> = None;
+    for epoch in 0..o.epochs {
         if o.all_pairs {
             let outs: Vec<_> = shapes
                 .iter()
@@ -182,6 +205,10 @@ pub fn train_siamese(
                 }
             }
             hist.epoch_losses.push(total);
+            progress(epoch, total);
+            if o.keep_best && best.as_ref().is_none_or(|b| total < b.0) {
+                best = Some((total, layer.d0().to_owned(), epoch));
+            }
             step(layer, &g, o)?;
             hist.steps += 1;
             for (st, out) in states.iter_mut().zip(outs) {
@@ -216,7 +243,17 @@ pub fn train_siamese(
             states[a] = oa.state;
             states[b] = ob.state;
         }
-        hist.epoch_losses.push(total / count.max(1) as f64);
+        let mean = total / count.max(1) as f64;
+        hist.epoch_losses.push(mean);
+        progress(epoch, mean);
+        if o.keep_best && best.as_ref().is_none_or(|b| mean < b.0) {
+            best = Some((mean, layer.d0().to_owned(), epoch));
+        }
+    }
+    hist.kept_epoch = o.epochs.saturating_sub(1);
+    if let Some((_, d0, e)) = best {
+        layer.set_d0(d0)?;
+        hist.kept_epoch = e;
     }
     Ok(hist)
 }

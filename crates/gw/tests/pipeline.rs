@@ -248,6 +248,9 @@ fn siamese_training_decreases_the_hinge_loss() {
         "training loss {before} -> {last}: {:?}",
         hist.epoch_losses
     );
+    // keep_best (§5.3): the kept D0 is the one of the smallest training loss.
+    let min = hist.epoch_losses.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert_eq!(hist.epoch_losses[hist.kept_epoch], min);
     // Re-mapping from scratch with the learned D0 (other local GW optima) is better too.
     assert!(after < 0.95 * before, "loss before {before}, after {after}");
     // D0 stays a symmetric, non-negative matrix with zero diagonal.
@@ -266,4 +269,41 @@ fn siamese_training_decreases_the_hinge_loss() {
     o2.epochs = 3;
     let h2 = train_siamese(&mut l2, &inputs, &labels, &o2).unwrap();
     assert_eq!(h2.epoch_losses.len(), 3);
+}
+
+#[test]
+fn first_wks_entry_is_symmetric_on_a_sphere_and_peaks_at_the_tips_of_an_ellipsoid() {
+    // Sphere: each eigenspace is rotation invariant, so Σ_k φ_k² over full eigenspaces and
+    // hence the WKS are nearly constant.
+    let s = ellipsoid(1.0, 1.0, 1.0, 20, 28);
+    let w = vertex_wks_first(&s, 36).unwrap();
+    let (lo, hi) = w
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    // Prolate ellipsoid: the lowest mode ~ cos along the long axis, whose square peaks at the
+    // poles: the lowest-energy WKS is far larger at the tips than on the equator.
+    let e = ellipsoid(1.0, 1.0, 3.0, 30, 28);
+    let we = vertex_wks_first(&e, 36).unwrap();
+    let (pole, eq) = (we[0], we[1 + 15 * 28]);
+    assert!(pole > 2.0 * eq, "pole {pole} equator {eq}");
+    assert!((hi - lo) < 0.1 * (pole - eq), "sphere spread {} vs {}", hi - lo, pole - eq);
+    // Scale invariance (unit-area normalization).
+    let big = TriMesh::new(
+        e.vertices().iter().map(|p| [3.0 * p[0], 3.0 * p[1], 3.0 * p[2]]).collect(),
+        e.faces().to_vec(),
+    )
+    .unwrap();
+    let wb = vertex_wks_first(&big, 36).unwrap();
+    let dmax = we.iter().zip(&wb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(dmax < 1e-6 * pole, "scale changed the WKS by {dmax}");
+    // The three-feature default matrix has GC, CF, WKS columns in that order.
+    let samp = sample_shape(&e, &SamplingOptions::with_n(60)).unwrap();
+    let f = shape_features_with(&e, &samp, &FeatureOptions::default()).unwrap();
+    assert_eq!(f.ncols(), 3);
+    let gc_cf = shape_features(&e, &samp).unwrap();
+    for i in 0..60 {
+        assert_eq!(f[(i, 0)], gc_cf[(i, 0)]);
+        assert_eq!(f[(i, 1)], gc_cf[(i, 1)]);
+        assert!(f[(i, 2)] > 0.0);
+    }
 }

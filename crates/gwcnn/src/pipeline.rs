@@ -1,0 +1,819 @@
+//! The GWCNN pipeline of §5.2.2–5.4: shapes → (D, μ, features) → images on the common domain
+//! through the metric alignment layer (optionally with a Siamese-learned D0) → CNN classifier;
+//! evaluation by accuracy and retrieval mAP; saving and loading a trained model.
+//!
+//! Standardization. The thesis normalizes the point features to zero mean and unit variance on
+//! the training set (§5.2.2). Because a converged map satisfies Γμ = 1, the image of an affine
+//! function of the features is the same affine function of the image,
+//! Γ\[μ\](a f + b) = a Γ\[μ\]f + b, so we map the *raw* features and standardize the images with
+//! the training statistics of the point features; this is the thesis's normalization (to the
+//! Sinkhorn tolerance) and lets one set of mapped images serve every train/test split.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use faer::Mat;
+use noniso_gw::{
+    Feature, FeatureOptions, LayerInput, LayerOptions, MetricAlignmentLayer,
+    SampledShape, SamplingOptions, SiameseOptions, hinge_loss, sample_shape, shape_features_with,
+    train_siamese_with_progress,
+};
+use noniso_mesh::MeshOptions;
+use noniso_mesh::io::npy::{read_npz, write_npz};
+use noniso_mesh::io::read_mesh_with;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::cnn::{Augment, Cnn, CnnConfig, TrainHistory, TrainOptions, train};
+use crate::error::{CnnError, Result};
+use crate::metrics::{accuracy, mean_average_precision};
+
+/// Distances between the sampled points (Table 5.3 compares both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DistanceKind {
+    /// Dijkstra on the 5-NN graph (§5.2.2).
+    Geodesic,
+    /// Straight-line distances in R³ (the "Euclidean" rows of Table 5.3).
+    Euclidean,
+}
+
+/// Preprocessing of one shape (§5.2.2).
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct PrepOptions {
+    /// Even sampling (n = 1000 points by default).
+    pub sampling: SamplingOptions,
+    /// Point features (GC, CF, WKS by default).
+    pub features: FeatureOptions,
+    /// Distance kind (geodesic by default).
+    pub distance: DistanceKind,
+    /// Repair bow-tie vertices / duplicate faces on load instead of rejecting the mesh.
+    pub repair: bool,
+}
+
+impl Default for PrepOptions {
+    fn default() -> Self {
+        Self {
+            sampling: SamplingOptions::default(),
+            features: FeatureOptions::default(),
+            distance: DistanceKind::Geodesic,
+            repair: false,
+        }
+    }
+}
+
+/// A shape ready for the layer: max-normalized distances, measure and raw point features.
+#[derive(Debug, Clone)]
+pub struct PreparedShape {
+    /// Name (as in the labels file).
+    pub name: String,
+    /// D (n × n), max-normalized.
+    pub d: Mat<f64>,
+    /// μ, total mass 1.
+    pub mu: Vec<f64>,
+    /// Raw (unstandardized) point features (n × k).
+    pub features: Mat<f64>,
+    /// Sample positions (for visualizing maps).
+    pub positions: Vec<[f64; 3]>,
+    /// The samples on the mesh.
+    pub sampled: SampledShape,
+    /// How `d` was computed.
+    pub distance: DistanceKind,
+}
+
+impl PreparedShape {
+    /// The layer's view of the shape.
+    pub fn input(&self) -> LayerInput<'_> {
+        LayerInput {
+            d: self.d.as_ref(),
+            mu: &self.mu,
+            features: self.features.as_ref(),
+        }
+    }
+}
+
+fn euclidean_normalized(p: &[[f64; 3]]) -> Mat<f64> {
+    let n = p.len();
+    let mut d = Mat::from_fn(n, n, |i, j| {
+        let (a, b) = (p[i], p[j]);
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    });
+    let mut m = 0.0f64;
+    for j in 0..n {
+        for i in 0..n {
+            m = m.max(d[(i, j)]);
+        }
+    }
+    if m > 0.0 {
+        for j in 0..n {
+            for i in 0..n {
+                d[(i, j)] /= m;
+            }
+        }
+    }
+    d
+}
+
+/// Loads and prepares one mesh.
+///
+/// # Errors
+/// Mesh reading / validation errors (naming the file), sampling and feature errors.
+pub fn prepare_shape(path: &Path, name: &str, o: &PrepOptions) -> Result<PreparedShape> {
+    let mopts = if o.repair {
+        MeshOptions::repairing()
+    } else {
+        MeshOptions::default()
+    };
+    let (mesh, _) = read_mesh_with(path, &mopts)?;
+    let sampled = sample_shape(&mesh, &o.sampling)?;
+    let features = shape_features_with(&mesh, &sampled, &o.features)?;
+    let d = match o.distance {
+        DistanceKind::Geodesic => sampled.d.clone(),
+        DistanceKind::Euclidean => euclidean_normalized(&sampled.positions),
+    };
+    Ok(PreparedShape {
+        name: name.to_string(),
+        d,
+        mu: sampled.mu.clone(),
+        features,
+        positions: sampled.positions.clone(),
+        sampled,
+        distance: o.distance,
+    })
+}
+
+/// Prepares several meshes in parallel; `progress(done, total)` is called as shapes finish
+/// (from worker threads).
+///
+/// # Errors
+/// The first error of [`prepare_shape`], prefixed by nothing: mesh errors name the file.
+pub fn prepare_shapes(
+    items: &[(std::path::PathBuf, String)],
+    o: &PrepOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<PreparedShape>> {
+    let done = AtomicUsize::new(0);
+    items
+        .par_iter()
+        .map(|(p, name)| {
+            let r = prepare_shape(p, name, o);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, items.len());
+            r
+        })
+        .collect()
+}
+
+/// Per-feature mean and standard deviation of the point features of the training shapes
+/// (§5.2.2), applied to images (module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Standardizer {
+    /// Means.
+    pub mean: Vec<f64>,
+    /// Standard deviations (1 where a feature is constant).
+    pub std: Vec<f64>,
+}
+
+impl Standardizer {
+    /// Statistics over all points of `shapes` (each point counts once).
+    ///
+    /// # Errors
+    /// [`CnnError::InvalidArgument`] for no shapes or differing feature counts.
+    pub fn fit(shapes: &[&PreparedShape]) -> Result<Self> {
+        let k = shapes.first().map(|s| s.features.ncols()).ok_or_else(|| {
+            CnnError::InvalidArgument {
+                what: "standardizer",
+                reason: "no training shapes".into(),
+            }
+        })?;
+        let (mut sum, mut sq, mut cnt) = (vec![0.0; k], vec![0.0; k], 0.0);
+        for s in shapes {
+            if s.features.ncols() != k {
+                return Err(CnnError::InvalidArgument {
+                    what: "standardizer",
+                    reason: format!(
+                        "shape {} has {} features, expected {k}",
+                        s.name,
+                        s.features.ncols()
+                    ),
+                });
+            }
+            for c in 0..k {
+                for i in 0..s.features.nrows() {
+                    sum[c] += s.features[(i, c)];
+                }
+            }
+            cnt += s.features.nrows() as f64;
+        }
+        let mean: Vec<f64> = sum.iter().map(|x| x / cnt).collect();
+        for s in shapes {
+            for c in 0..k {
+                for i in 0..s.features.nrows() {
+                    sq[c] += (s.features[(i, c)] - mean[c]).powi(2);
+                }
+            }
+        }
+        let std = sq
+            .iter()
+            .map(|v| {
+                let s = (v / cnt).sqrt();
+                if s > 0.0 && s.is_finite() { s } else { 1.0 }
+            })
+            .collect();
+        Ok(Self { mean, std })
+    }
+    /// (x − mean)/std per column, in place (point features or images alike).
+    pub fn apply(&self, m: &mut Mat<f64>) {
+        for c in 0..m.ncols().min(self.mean.len()) {
+            for i in 0..m.nrows() {
+                m[(i, c)] = (m[(i, c)] - self.mean[c]) / self.std[c];
+            }
+        }
+    }
+}
+
+/// Which common domain (Table 5.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GridKind {
+    /// The distorted grid of §5.3 (α_x = 1.1, α_y = 1.2).
+    Distorted,
+    /// The undistorted grid (α_x = α_y = 1); its symmetries are handled by training the CNN
+    /// on all 8 dihedral transforms of each image ("augmented grid", Table 5.2).
+    Augmented,
+}
+
+/// Layer options for a grid kind and side, with the §5.2.2 GW schedule.
+pub fn layer_options(kind: GridKind, side: usize) -> LayerOptions {
+    let mut o = LayerOptions::default();
+    o.grid.side = side;
+    if kind == GridKind::Augmented {
+        o.grid.alpha_x = 1.0;
+        o.grid.alpha_y = 1.0;
+    }
+    o
+}
+
+/// Images of the shapes' features (raw unless standardized beforehand) with the layer's D0:
+/// a fresh initial map (50 GW iterations) followed by one warm pass (5 iterations), as in
+/// `siamese_loss`. Parallel over shapes; `progress(done, total)`.
+///
+/// # Errors
+/// Layer errors.
+pub fn map_images(
+    layer: &MetricAlignmentLayer,
+    shapes: &[&PreparedShape],
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<Mat<f64>>> {
+    let done = AtomicUsize::new(0);
+    shapes
+        .par_iter()
+        .map(|s| {
+            let x = s.input();
+            let st = layer.initial_state(&x)?;
+            let out = layer.forward(&x, &st)?;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, shapes.len());
+            Ok(out.images)
+        })
+        .collect()
+}
+
+/// Packs images (n0 × k each, pixel `row·side + col`) into the CNN's
+/// n × k × side × side buffer.
+pub fn pack_images(images: &[&Mat<f64>]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for m in images {
+        for c in 0..m.ncols() {
+            for p in 0..m.nrows() {
+                out.push(m[(p, c)]);
+            }
+        }
+    }
+    out
+}
+
+/// Siamese metric learning settings (§5.3–5.4).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MetricLearning {
+    /// Epochs (§5.4: 100).
+    pub epochs: usize,
+    /// Margin m of (5.3); `None` = the mean image distance between training shapes of
+    /// different classes under the initial D0 (§5.4: "approximately the average distance
+    /// between pairs from different classes").
+    pub margin: Option<f64>,
+    /// Largest change of a D0 entry per step (see `SiameseOptions::learning_rate`).
+    pub learning_rate: f64,
+    /// Seed of the pair permutations.
+    pub seed: u64,
+}
+
+impl Default for MetricLearning {
+    fn default() -> Self {
+        Self {
+            epochs: 100,
+            margin: None,
+            learning_rate: 1e-3,
+            seed: 0,
+        }
+    }
+}
+
+/// Everything that defines a GWCNN run.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct GwcnnOptions {
+    /// Common domain.
+    pub grid: GridKind,
+    /// Grid side √n0 (§5.2.2: 32).
+    pub side: usize,
+    /// Siamese metric learning of D0 before the classifier (None: keep the grid metric).
+    pub metric_learning: Option<MetricLearning>,
+    /// CNN architecture (in_channels, side and num_classes are set from the data).
+    pub cnn: CnnConfig,
+    /// CNN training (§5.4: 200 epochs, l1 1e-4, l2 1e-5, weight decay 1e-5).
+    pub train: TrainOptions,
+}
+
+impl Default for GwcnnOptions {
+    fn default() -> Self {
+        Self {
+            grid: GridKind::Distorted,
+            side: 32,
+            metric_learning: Some(MetricLearning::default()),
+            cnn: CnnConfig::default(),
+            train: TrainOptions::default(),
+        }
+    }
+}
+
+/// Progress events of [`train_gwcnn`].
+#[derive(Debug, Clone, Copy)]
+pub enum Stage {
+    /// Initial maps for the margin / metric learning: (done, total).
+    Mapping(usize, usize),
+    /// Siamese epoch finished: (epoch, epochs, mean loss).
+    Siamese(usize, usize, f64),
+    /// CNN epoch finished: (epoch, epochs, loss, training accuracy).
+    Classifier(usize, usize, f64, f64),
+}
+
+/// A trained model: preprocessing settings, D0, feature statistics and the CNN.
+#[derive(Debug, Clone)]
+pub struct GwcnnModel {
+    /// Class names (index = class).
+    pub classes: Vec<String>,
+    /// Feature names in column order ("gc", "cf", "wks").
+    pub features: Vec<String>,
+    /// Points sampled per shape.
+    pub points: usize,
+    /// Distance kind.
+    pub distance: DistanceKind,
+    /// Grid kind and side.
+    pub grid: GridKind,
+    /// Grid side.
+    pub side: usize,
+    /// The learned D0 (None: the grid metric of `grid`).
+    pub d0: Option<Mat<f64>>,
+    /// Training statistics of the point features.
+    pub standardizer: Standardizer,
+    /// The classifier.
+    pub cnn: Cnn,
+    /// Names of the training shapes.
+    pub train_names: Vec<String>,
+    /// Margin used by the metric learning (if any).
+    pub margin: Option<f64>,
+}
+
+/// Report of [`train_gwcnn`].
+#[derive(Debug, Clone, Default)]
+pub struct TrainReport {
+    /// Siamese mean loss per epoch (empty without metric learning).
+    pub siamese_losses: Vec<f64>,
+    /// Epoch whose D0 was kept.
+    pub siamese_kept_epoch: Option<usize>,
+    /// Margin used.
+    pub margin: Option<f64>,
+    /// CNN history.
+    pub cnn: TrainHistory,
+    /// Seconds in the metric learning.
+    pub siamese_s: f64,
+    /// Seconds mapping the training images.
+    pub mapping_s: f64,
+    /// Seconds training the CNN.
+    pub cnn_s: f64,
+}
+
+/// The metric alignment layer of a model (its D0 if learned).
+///
+/// # Errors
+/// If the stored D0 does not match the grid size.
+pub fn model_layer(model: &GwcnnModel) -> Result<MetricAlignmentLayer> {
+    let mut layer = MetricAlignmentLayer::new(layer_options(model.grid, model.side));
+    if let Some(d0) = &model.d0 {
+        layer.set_d0(d0.clone())?;
+    }
+    Ok(layer)
+}
+
+/// Mean image distance between shapes of different classes (the automatic margin).
+fn mean_cross_class_distance(images: &[Mat<f64>], labels: &[usize]) -> f64 {
+    let (mut s, mut c) = (0.0, 0usize);
+    for i in 0..images.len() {
+        for j in i + 1..images.len() {
+            if labels[i] != labels[j] {
+                let (l, _, _) = hinge_loss(images[i].as_ref(), images[j].as_ref(), true, 0.0);
+                s += l;
+                c += 1;
+            }
+        }
+    }
+    if c > 0 { s / c as f64 } else { 1.0 }
+}
+
+fn standardized(shape: &PreparedShape, st: &Standardizer) -> PreparedShape {
+    let mut s = shape.clone();
+    st.apply(&mut s.features);
+    s
+}
+
+/// Trains GWCNN on prepared shapes (§5.3): standardize features on the training set, learn D0
+/// with the Siamese hinge loss (if enabled), map the training shapes to images, train the CNN.
+///
+/// # Errors
+/// [`CnnError::InvalidArgument`] for mismatched labels / fewer than two classes; layer and
+/// CNN errors.
+pub fn train_gwcnn(
+    shapes: &[&PreparedShape],
+    labels: &[usize],
+    classes: &[String],
+    feature_names: &[String],
+    o: &GwcnnOptions,
+    progress: &mut (dyn FnMut(Stage) + Send),
+) -> Result<(GwcnnModel, TrainReport)> {
+    if shapes.len() != labels.len() || shapes.len() < 2 {
+        return Err(CnnError::InvalidArgument {
+            what: "training set",
+            reason: format!(
+                "{} shapes and {} labels (need >= 2 of each, equal counts)",
+                shapes.len(),
+                labels.len()
+            ),
+        });
+    }
+    if let Some(&l) = labels.iter().find(|&&l| l >= classes.len()) {
+        return Err(CnnError::InvalidArgument {
+            what: "labels",
+            reason: format!("label {l} but only {} classes", classes.len()),
+        });
+    }
+    let standardizer = Standardizer::fit(shapes)?;
+    let std_shapes: Vec<PreparedShape> =
+        shapes.iter().map(|s| standardized(s, &standardizer)).collect();
+    let std_refs: Vec<&PreparedShape> = std_shapes.iter().collect();
+    let mut layer = MetricAlignmentLayer::new(layer_options(o.grid, o.side));
+    let mut report = TrainReport::default();
+    let mut margin = None;
+    if let Some(ml) = &o.metric_learning {
+        let t = std::time::Instant::now();
+        let m = match ml.margin {
+            Some(m) => m,
+            None => {
+                let prog = std::sync::Mutex::new(&mut *progress);
+                let imgs = map_images(&layer, &std_refs, &|d, n| {
+                    if let Ok(mut p) = prog.lock() {
+                        (*p)(Stage::Mapping(d, n));
+                    }
+                })?;
+                mean_cross_class_distance(&imgs, labels)
+            }
+        };
+        margin = Some(m);
+        let mut so = SiameseOptions::default();
+        so.margin = m;
+        so.learning_rate = ml.learning_rate;
+        so.epochs = ml.epochs;
+        so.seed = ml.seed;
+        let inputs: Vec<LayerInput<'_>> = std_shapes.iter().map(|s| s.input()).collect();
+        let epochs = ml.epochs;
+        let h = train_siamese_with_progress(&mut layer, &inputs, labels, &so, &mut |e, l| {
+            progress(Stage::Siamese(e, epochs, l))
+        })?;
+        report.siamese_losses = h.epoch_losses;
+        report.siamese_kept_epoch = Some(h.kept_epoch);
+        report.siamese_s = t.elapsed().as_secs_f64();
+    }
+    report.margin = margin;
+    let t = std::time::Instant::now();
+    let images = {
+        let prog = std::sync::Mutex::new(&mut *progress);
+        map_images(&layer, &std_refs, &|d, n| {
+            if let Ok(mut p) = prog.lock() {
+                (*p)(Stage::Mapping(d, n));
+            }
+        })?
+    };
+    report.mapping_s = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let (cnn, hist) = train_classifier(&images, labels, classes.len(), o, progress)?;
+    report.cnn = hist;
+    report.cnn_s = t.elapsed().as_secs_f64();
+    let learned = o.metric_learning.is_some();
+    let model = GwcnnModel {
+        classes: classes.to_vec(),
+        features: feature_names.to_vec(),
+        points: shapes[0].mu.len(),
+        distance: shapes[0].distance,
+        grid: o.grid,
+        side: o.side,
+        d0: learned.then(|| layer.d0().to_owned()),
+        standardizer,
+        cnn,
+        train_names: shapes.iter().map(|s| s.name.clone()).collect(),
+        margin,
+    };
+    Ok((model, report))
+}
+
+/// Trains the CNN on (already standardized) images; the augmented grid uses the dihedral
+/// augmentation.
+///
+/// # Errors
+/// CNN errors.
+pub fn train_classifier(
+    images: &[Mat<f64>],
+    labels: &[usize],
+    n_classes: usize,
+    o: &GwcnnOptions,
+    progress: &mut (dyn FnMut(Stage) + Send),
+) -> Result<(Cnn, TrainHistory)> {
+    let k = images.first().map_or(0, |m| m.ncols());
+    let mut cfg = o.cnn.clone();
+    cfg.in_channels = k;
+    cfg.side = o.side;
+    cfg.num_classes = n_classes;
+    let mut cnn = Cnn::new(cfg)?;
+    let refs: Vec<&Mat<f64>> = images.iter().collect();
+    let buf = pack_images(&refs);
+    let mut topts = o.train.clone();
+    if o.grid == GridKind::Augmented {
+        topts.augment = Augment::Dihedral;
+    }
+    let epochs = topts.epochs;
+    let hist = train(&mut cnn, &buf, labels, &topts, &mut |e, h: &TrainHistory| {
+        progress(Stage::Classifier(
+            e,
+            epochs,
+            h.epoch_loss.last().copied().unwrap_or(f64::NAN),
+            h.epoch_accuracy.last().copied().unwrap_or(f64::NAN),
+        ))
+    })?;
+    Ok((cnn, hist))
+}
+
+/// Predictions and retrieval descriptors of a model for prepared shapes.
+#[derive(Debug, Clone)]
+pub struct Predictions {
+    /// Predicted class per shape.
+    pub classes: Vec<usize>,
+    /// Penultimate-layer descriptors, row-major (shapes × dim).
+    pub descriptors: Vec<f64>,
+    /// Descriptor length.
+    pub dim: usize,
+}
+
+/// Runs a model on shapes (maps them with the model's D0, standardizes, classifies).
+///
+/// # Errors
+/// Feature-count mismatch, layer and CNN errors.
+pub fn predict(
+    model: &GwcnnModel,
+    shapes: &[&PreparedShape],
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Predictions> {
+    for s in shapes {
+        if s.features.ncols() != model.features.len() {
+            return Err(CnnError::Shape {
+                what: "shape features",
+                got: format!("{} columns for {}", s.features.ncols(), s.name),
+                expected: format!("{} ({})", model.features.len(), model.features.join(", ")),
+            });
+        }
+    }
+    let layer = model_layer(model)?;
+    let mut images = map_images(&layer, shapes, progress)?;
+    for m in &mut images {
+        model.standardizer.apply(m);
+    }
+    predict_images(&model.cnn, &images)
+}
+
+/// Classifies standardized images.
+///
+/// # Errors
+/// CNN errors.
+pub fn predict_images(cnn: &Cnn, images: &[Mat<f64>]) -> Result<Predictions> {
+    let refs: Vec<&Mat<f64>> = images.iter().collect();
+    let buf = pack_images(&refs);
+    let (logits, desc) = cnn.predict(&buf, images.len())?;
+    let c = cnn.config().num_classes;
+    let classes = (0..images.len())
+        .map(|i| {
+            let row = &logits[i * c..(i + 1) * c];
+            (0..c)
+                .max_by(|&a, &b| row[a].total_cmp(&row[b]))
+                .unwrap_or(0)
+        })
+        .collect();
+    Ok(Predictions {
+        classes,
+        dim: cnn.config().hidden,
+        descriptors: desc,
+    })
+}
+
+/// Accuracy and mAP of predictions.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct Scores {
+    /// Fraction of correctly classified test shapes.
+    pub accuracy: f64,
+    /// Retrieval mAP: every test shape queries all other shapes of `database`.
+    pub map: f64,
+    /// Test shapes.
+    pub n_test: usize,
+}
+
+/// Scores on `test` (indices into `pred`/`labels`), retrieval against `database`.
+pub fn score(pred: &Predictions, labels: &[usize], test: &[usize], database: &[usize]) -> Scores {
+    let p: Vec<usize> = test.iter().map(|&i| pred.classes[i]).collect();
+    let t: Vec<usize> = test.iter().map(|&i| labels[i]).collect();
+    let (map, _) = mean_average_precision(&pred.descriptors, pred.dim, labels, test, database);
+    Scores {
+        accuracy: accuracy(&p, &t),
+        map,
+        n_test: test.len(),
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct Meta {
+    format: String,
+    classes: Vec<String>,
+    features: Vec<String>,
+    points: usize,
+    distance: DistanceKind,
+    grid: GridKind,
+    side: usize,
+    learned_d0: bool,
+    standardizer: Standardizer,
+    cnn: CnnConfig,
+    train_names: Vec<String>,
+    margin: Option<f64>,
+}
+
+const MODEL_FORMAT: &str = "noniso-gwcnn-model/1";
+
+impl GwcnnModel {
+    /// Feature options matching the model's feature list.
+    ///
+    /// # Errors
+    /// An unknown feature name.
+    pub fn feature_options(&self) -> Result<FeatureOptions> {
+        let feats = self
+            .features
+            .iter()
+            .map(|n| {
+                Feature::parse(n).ok_or_else(|| CnnError::InvalidArgument {
+                    what: "model feature",
+                    reason: format!("unknown feature `{n}`"),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut f = FeatureOptions::default();
+        f.features = feats;
+        Ok(f)
+    }
+
+    /// Writes the model as an uncompressed `.npz` (atomically): `meta_json` (the UTF-8 bytes of
+    /// a JSON header as a float array), `d0` (if learned) and `cnn/<param>` arrays.
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        let meta = Meta {
+            format: MODEL_FORMAT.into(),
+            classes: self.classes.clone(),
+            features: self.features.clone(),
+            points: self.points,
+            distance: self.distance,
+            grid: self.grid,
+            side: self.side,
+            learned_d0: self.d0.is_some(),
+            standardizer: self.standardizer.clone(),
+            cnn: self.cnn.config().clone(),
+            train_names: self.train_names.clone(),
+            margin: self.margin,
+        };
+        let json = serde_json::to_string(&meta).expect("serializable");
+        let bytes: Vec<f64> = json.bytes().map(f64::from).collect();
+        let mut names: Vec<String> = vec!["meta_json".into()];
+        let mut shapes: Vec<Vec<usize>> = vec![vec![bytes.len()]];
+        let mut datas: Vec<Vec<f64>> = vec![bytes];
+        if let Some(d0) = &self.d0 {
+            let n = d0.nrows();
+            // Row-major (C order) as numpy expects.
+            let mut v = Vec::with_capacity(n * n);
+            for i in 0..n {
+                for j in 0..n {
+                    v.push(d0[(i, j)]);
+                }
+            }
+            names.push("d0".into());
+            shapes.push(vec![n, n]);
+            datas.push(v);
+        }
+        for (n, s, d) in self.cnn.to_named_arrays() {
+            names.push(format!("cnn/{n}"));
+            shapes.push(s);
+            datas.push(d);
+        }
+        let arrays: Vec<(&str, &[usize], &[f64])> = names
+            .iter()
+            .zip(&shapes)
+            .zip(&datas)
+            .map(|((n, s), d)| (n.as_str(), s.as_slice(), d.as_slice()))
+            .collect();
+        write_npz(path, &arrays)?;
+        Ok(())
+    }
+
+    /// Reads a model written by [`GwcnnModel::save`].
+    ///
+    /// # Errors
+    /// [`CnnError::Parse`] naming the file for a missing / malformed header or array.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let perr = |reason: String| CnnError::Parse {
+            path: path.to_path_buf(),
+            line: 0,
+            reason,
+        };
+        let arrays = read_npz(path)?;
+        let get = |name: &str| arrays.iter().find(|(n, _)| n == name).map(|(_, a)| a);
+        let meta = get("meta_json").ok_or_else(|| {
+            perr("no `meta_json` array: not a noniso GWCNN model file".into())
+        })?;
+        let bytes: Vec<u8> = meta
+            .data
+            .iter()
+            .map(|&x| {
+                if (0.0..=255.0).contains(&x) && x.fract() == 0.0 {
+                    Ok(x as u8)
+                } else {
+                    Err(perr(format!("`meta_json` holds the non-byte value {x}")))
+                }
+            })
+            .collect::<Result<_>>()?;
+        let text = String::from_utf8(bytes).map_err(|e| perr(format!("`meta_json`: {e}")))?;
+        let meta: Meta =
+            serde_json::from_str(&text).map_err(|e| perr(format!("`meta_json`: {e}")))?;
+        if meta.format != MODEL_FORMAT {
+            return Err(perr(format!(
+                "format `{}`, this build reads `{MODEL_FORMAT}`",
+                meta.format
+            )));
+        }
+        let d0 = if meta.learned_d0 {
+            let a = get("d0").ok_or_else(|| perr("the header says D0 was learned but there is no `d0` array".into()))?;
+            let n0 = meta.side * meta.side;
+            if a.shape != [n0, n0] {
+                return Err(perr(format!(
+                    "`d0` has shape {:?}, expected [{n0}, {n0}]",
+                    a.shape
+                )));
+            }
+            Some(Mat::from_fn(n0, n0, |i, j| a.data[i * n0 + j]))
+        } else {
+            None
+        };
+        let cnn_arrays: Vec<(String, Vec<usize>, Vec<f64>)> = arrays
+            .iter()
+            .filter_map(|(n, a)| {
+                n.strip_prefix("cnn/")
+                    .map(|s| (s.to_string(), a.shape.clone(), a.data.clone()))
+            })
+            .collect();
+        let cnn = Cnn::from_named_arrays(meta.cnn.clone(), &cnn_arrays)
+            .map_err(|e| perr(format!("classifier weights: {e}")))?;
+        Ok(Self {
+            classes: meta.classes,
+            features: meta.features,
+            points: meta.points,
+            distance: meta.distance,
+            grid: meta.grid,
+            side: meta.side,
+            d0,
+            standardizer: meta.standardizer,
+            cnn,
+            train_names: meta.train_names,
+            margin: meta.margin,
+        })
+    }
+}

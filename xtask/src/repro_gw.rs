@@ -1,0 +1,1012 @@
+//! Reproductions of chapter 5 (GWCNN) on the shared data: fig5.2 (GW maps of FAUST poses to
+//! the grid), fig5.4 (metric learning on a centaur / horse pair) and table5 (TOSCA
+//! classification and retrieval, the analogue of Tables 5.1–5.3; SHREC'11 is not available).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use faer::Mat;
+use noniso_eval::{Dataset as EvalDataset, DatasetPaths, read_vts};
+use noniso_gw::{
+    Feature, GwOptions, GwProblem, LayerInput, LayerOptions,
+    MetricAlignmentLayer, SamplingOptions, SiameseOptions, entropic_gw, hinge_loss,
+    train_siamese_with_progress,
+};
+use noniso_gwcnn::dataset::{Dataset, repeated_splits};
+use noniso_gwcnn::pipeline::{
+    DistanceKind, GridKind, GwcnnOptions, MetricLearning, PrepOptions, PreparedShape,
+    Standardizer, Stage, layer_options, map_images, predict_images, prepare_shape,
+    prepare_shapes, score, train_classifier, train_gwcnn,
+};
+use noniso_mesh::TriMesh;
+use noniso_mesh::io::read_mesh;
+use noniso_viz::{
+    ColorMap, Frame, Image, RenderOptions, Shading, View, render, scalar_colors, to_rgb8,
+};
+use rayon::prelude::*;
+
+use crate::repro::{figures, write_section};
+
+type R<T> = Result<T, String>;
+
+fn s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+pub fn run(id: &str, args: &[&str]) -> R<()> {
+    match id {
+        "fig5.2" => fig5_2(args),
+        "fig5.4" => fig5_4(args),
+        "table5" => table5(args),
+        _ => Err(format!("unknown reproduction {id:?}")),
+    }
+}
+
+fn parse_usize(args: &[&str], flag: &str, default: usize) -> R<usize> {
+    match args.iter().position(|a| *a == flag) {
+        Some(i) => args
+            .get(i + 1)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| format!("{flag} needs a number")),
+        None => Ok(default),
+    }
+}
+
+fn prep_options(points: usize, features: &[Feature], distance: DistanceKind) -> PrepOptions {
+    let mut p = PrepOptions::default();
+    p.sampling = SamplingOptions::with_n(points);
+    p.features.features = features.to_vec();
+    p.distance = distance;
+    p
+}
+
+const ALL: [Feature; 3] = [
+    Feature::GaussianCurvature,
+    Feature::ConformalFactor,
+    Feature::Wks,
+];
+
+/// side × side tile of one image channel, upscaled, viridis over `range`.
+fn tile(values: &[f64], side: usize, scale: usize, range: (f64, f64)) -> Image {
+    let cols = scalar_colors(values, ColorMap::Viridis, Some(range));
+    let px = (side * scale) as u32;
+    let mut img = Image::new(px, px, [255, 255, 255]);
+    for r in 0..side * scale {
+        for c in 0..side * scale {
+            let p = (r / scale) * side + c / scale;
+            img.set(c as i64, r as i64, to_rgb8(cols[p]));
+        }
+    }
+    img
+}
+
+fn vstack(images: &[Image], background: [u8; 3]) -> Image {
+    let w = images.iter().map(|i| i.width).max().unwrap_or(1);
+    let h: u32 = images.iter().map(|i| i.height).sum();
+    let mut out = Image::new(w, h.max(1), background);
+    let mut y0 = 0;
+    for im in images {
+        for y in 0..im.height {
+            for x in 0..im.width {
+                out.set(x as i64, (y0 + y) as i64, im.get(x, y));
+            }
+        }
+        y0 += im.height;
+    }
+    out
+}
+
+fn percentile_range(v: &[f64]) -> (f64, f64) {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() {
+        return (0.0, 1.0);
+    }
+    let q = |p: f64| s[((s.len() - 1) as f64 * p).round() as usize];
+    let (lo, hi) = (q(0.02), q(0.98));
+    if hi > lo { (lo, hi) } else { (lo, lo + 1.0) }
+}
+
+/// Colour of each grid cell: hue from the grid coordinates (red along columns, blue along rows).
+fn grid_colors(side: usize) -> Vec<[f64; 3]> {
+    (0..side * side)
+        .map(|p| {
+            let (r, c) = ((p / side) as f64, (p % side) as f64);
+            let h = (side - 1).max(1) as f64;
+            [c / h, 0.35 + 0.3 * ((r + c) / (2.0 * h)), r / h]
+        })
+        .collect()
+}
+
+/// Pulls the grid colours back to a shape's samples (E over the fuzzy map of the grid cell of
+/// each sample: Σ_c μ0_c Γ_ci colour_c) and then to its vertices (nearest sample).
+fn pulled_back_colors(
+    mesh: &TriMesh,
+    positions: &[[f64; 3]],
+    gamma: &Mat<f64>,
+    mu0: &[f64],
+    cell_colors: &[[f64; 3]],
+) -> Vec<[f64; 3]> {
+    let n = gamma.ncols();
+    let sample_col: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let mut c = [0.0; 3];
+            for (p, cc) in cell_colors.iter().enumerate() {
+                let w = mu0[p] * gamma[(p, i)];
+                for k in 0..3 {
+                    c[k] += w * cc[k];
+                }
+            }
+            c
+        })
+        .collect();
+    mesh.vertices()
+        .par_iter()
+        .map(|v| {
+            let mut best = (f64::INFINITY, 0);
+            for (i, p) in positions.iter().enumerate() {
+                let d = (v[0] - p[0]).powi(2) + (v[1] - p[1]).powi(2) + (v[2] - p[2]).powi(2);
+                if d < best.0 {
+                    best = (d, i);
+                }
+            }
+            sample_col[best.1]
+        })
+        .collect()
+}
+
+fn render_colored(mesh: &TriMesh, colors: &[[f64; 3]]) -> R<Image> {
+    let mut o = RenderOptions::default();
+    o.width = 192;
+    o.height = 192;
+    o.view = View::Front;
+    o.frame = Frame::default();
+    render(mesh, &Shading::VertexColors(colors), &o).map_err(s)
+}
+
+/// Expected distance Σ_j P(j|i) D_B(j, t_i) of a fuzzy map given column-wise conditionals
+/// P (nB × nA) and target samples t_i (None = no ground truth for that row); mean over rows.
+fn expected_error(p: &Mat<f64>, db: &Mat<f64>, targets: &[Option<usize>]) -> f64 {
+    let vals: Vec<f64> = targets
+        .iter()
+        .enumerate()
+        .filter_map(|(i, t)| {
+            t.map(|t| (0..p.nrows()).map(|j| p[(j, i)] * db[(j, t)]).sum::<f64>())
+        })
+        .collect();
+    vals.iter().sum::<f64>() / vals.len().max(1) as f64
+}
+
+/// Mean distance of the most likely image argmax_j P(j|i) to the true sample, and the
+/// symmetry-aware variant (the smaller of the distances to the true and the mirrored sample).
+fn argmax_errors(
+    p: &Mat<f64>,
+    db: &Mat<f64>,
+    targets: &[Option<usize>],
+    sym: &[Option<usize>],
+) -> (f64, f64) {
+    let (mut e, mut es, mut c) = (0.0, 0.0, 0usize);
+    for (i, t) in targets.iter().enumerate() {
+        if let Some(t) = *t {
+            let j = (0..p.nrows())
+                .max_by(|&x, &y| p[(x, i)].total_cmp(&p[(y, i)]))
+                .unwrap_or(0);
+            let d = db[(j, t)];
+            e += d;
+            es += sym[i].map_or(d, |ts| d.min(db[(j, ts)]));
+            c += 1;
+        }
+    }
+    (e / c.max(1) as f64, es / c.max(1) as f64)
+}
+
+fn nearest(points: &[[f64; 3]], q: [f64; 3]) -> usize {
+    let mut best = (f64::INFINITY, 0);
+    for (i, p) in points.iter().enumerate() {
+        let d = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
+}
+
+/// Ground-truth target sample on B of every sample of A: the nearest A vertex of the sample,
+/// its ground-truth image vertex on B (FAUST .vts rows), the nearest B sample to that vertex.
+fn gt_targets(
+    a_mesh: &TriMesh,
+    a: &PreparedShape,
+    b_mesh: &TriMesh,
+    b: &PreparedShape,
+    vts_a: &[u32],
+    vts_b: &[u32],
+) -> Vec<Option<usize>> {
+    let mut img = vec![None; a_mesh.n_vertices()];
+    for (&va, &vb) in vts_a.iter().zip(vts_b) {
+        if img[va as usize].is_none() {
+            img[va as usize] = Some(vb as usize);
+        }
+    }
+    a.sampled
+        .points
+        .iter()
+        .map(|sp| {
+            let f = a_mesh.faces()[sp.face as usize];
+            let c = (0..3)
+                .max_by(|&x, &y| sp.bary[x].total_cmp(&sp.bary[y]))
+                .unwrap_or(0);
+            img[f[c] as usize].map(|vb| nearest(&b.positions, b_mesh.vertices()[vb]))
+        })
+        .collect()
+}
+
+/// fig5.2: two FAUST poses of one subject (and another subject) mapped to the distorted grid.
+fn fig5_2(args: &[&str]) -> R<()> {
+    let points = parse_usize(args, "--points", 1000)?;
+    let t0 = Instant::now();
+    let root = crate::data::data_root();
+    let paths = DatasetPaths::new(&root, EvalDataset::Faust5k);
+    let names = ["tr_reg_000", "tr_reg_001", "tr_reg_010"];
+    let prep = prep_options(points, &ALL, DistanceKind::Geodesic);
+    let meshes: Vec<TriMesh> = names
+        .iter()
+        .map(|n| read_mesh(paths.mesh(n)).map_err(s))
+        .collect::<R<_>>()?;
+    eprintln!("fig5.2: preparing {} FAUST shapes ({points} points)", names.len());
+    let shapes: Vec<PreparedShape> = names
+        .par_iter()
+        .map(|n| prepare_shape(&paths.mesh(n), n, &prep).map_err(s))
+        .collect::<R<_>>()?;
+    let layer = MetricAlignmentLayer::new(LayerOptions::default());
+    let side = layer.side();
+    let mu0 = layer.mu0().to_vec();
+    eprintln!("fig5.2: GW maps to the {side}x{side} grid");
+    let tg = Instant::now();
+    let states: Vec<_> = shapes
+        .iter()
+        .map(|sh| layer.initial_state(&sh.input()).map_err(s))
+        .collect::<R<_>>()?;
+    let gw_s = tg.elapsed().as_secs_f64() / shapes.len() as f64;
+    // Images of the standardized features plus the height (y) of the samples.
+    let refs: Vec<&PreparedShape> = shapes.iter().collect();
+    let st = Standardizer::fit(&refs).map_err(s)?;
+    let mut channels: Vec<Vec<Vec<f64>>> = Vec::new(); // [shape][channel][pixel]
+    for (sh, state) in shapes.iter().zip(&states) {
+        let mut f = sh.features.clone();
+        st.apply(&mut f);
+        let n = sh.mu.len();
+        let (ylo, yhi) = sh
+            .positions
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+        let mut per = Vec::new();
+        for c in 0..=f.ncols() {
+            let val = |i: usize| {
+                if c < f.ncols() {
+                    f[(i, c)]
+                } else {
+                    (sh.positions[i][1] - ylo) / (yhi - ylo).max(1e-12)
+                }
+            };
+            let img: Vec<f64> = (0..side * side)
+                .map(|p| (0..n).map(|i| state.gamma[(p, i)] * sh.mu[i] * val(i)).sum())
+                .collect();
+            per.push(img);
+        }
+        channels.push(per);
+    }
+    let labels = ["Gaussian curvature", "conformal factor", "WKS (first)", "height"];
+    let nch = labels.len();
+    let ranges: Vec<(f64, f64)> = (0..nch)
+        .map(|c| {
+            let all: Vec<f64> = channels.iter().flat_map(|s| s[c].clone()).collect();
+            percentile_range(&all)
+        })
+        .collect();
+    let mut rows = Vec::new();
+    let cell_col = grid_colors(side);
+    for (si, sh) in shapes.iter().enumerate() {
+        let mut tiles: Vec<Image> = (0..nch)
+            .map(|c| tile(&channels[si][c], side, 6, ranges[c]))
+            .collect();
+        let cols =
+            pulled_back_colors(&meshes[si], &sh.positions, &states[si].gamma, &mu0, &cell_col);
+        let r = render_colored(&meshes[si], &cols)?;
+        tiles.insert(0, r);
+        let refs: Vec<&Image> = tiles.iter().collect();
+        rows.push(Image::hstack(&refs, [255, 255, 255]));
+    }
+    let fig = vstack(&rows, [255, 255, 255]);
+    std::fs::create_dir_all(figures()).map_err(s)?;
+    fig.write_png(figures().join("fig5_2_grid_images.png")).map_err(s)?;
+
+    // Quantitative check with FAUST's ground truth: the fuzzy map A → grid → B.
+    let area_b: Vec<f64> = meshes.iter().map(|m| m.total_area()).collect();
+    let mut table = String::new();
+    writeln!(
+        table,
+        "| pair | through the grid: E / argmax / argmax sym. | direct GW A→B: E / argmax / argmax sym. | independent coupling μ_B: E | samples with GT |"
+    )
+    .ok();
+    writeln!(table, "|---|---:|---:|---:|---:|").ok();
+    let mut results = Vec::new();
+    for &(ia, ib) in &[(0usize, 1usize), (0, 2)] {
+        let (a, b) = (&shapes[ia], &shapes[ib]);
+        let vts_a = read_vts(paths.vts(names[ia]), Some(meshes[ia].n_vertices())).map_err(s)?;
+        let vts_b = read_vts(paths.vts(names[ib]), Some(meshes[ib].n_vertices())).map_err(s)?;
+        let t = gt_targets(&meshes[ia], a, &meshes[ib], b, &vts_a, &vts_b);
+        let sym_b =
+            read_vts(paths.sym_vts(names[ib]), Some(meshes[ib].n_vertices())).map_err(s)?;
+        let ts = gt_targets(&meshes[ia], a, &meshes[ib], b, &vts_a, &sym_b);
+        let unit = b.sampled.d_scale / area_b[ib].sqrt();
+        // Through the grid: P(j|i) = μB_j Σ_c μ0_c Γ_B[c, j] Γ_A[c, i].
+        let (ga, gb) = (&states[ia].gamma, &states[ib].gamma);
+        let gbw = Mat::from_fn(gb.nrows(), gb.ncols(), |c, j| mu0[c] * gb[(c, j)]);
+        let mut p = Mat::<f64>::zeros(gb.ncols(), ga.ncols());
+        faer::linalg::matmul::matmul(
+            p.as_mut(),
+            faer::Accum::Replace,
+            gbw.as_ref().transpose(),
+            ga.as_ref(),
+            1.0,
+            faer::Par::rayon(0),
+        );
+        for i in 0..p.ncols() {
+            for j in 0..p.nrows() {
+                p[(j, i)] *= b.mu[j];
+            }
+        }
+        let e_grid = expected_error(&p, &b.d, &t) * unit;
+        let (g_arg, g_sym) = argmax_errors(&p, &b.d, &t, &ts);
+        // Direct GW between the shapes (same α and iterations).
+        let prob = GwProblem::new(b.d.as_ref(), a.d.as_ref(), &b.mu, &a.mu).map_err(s)?;
+        let mut go = GwOptions::with(0.005, 50);
+        go.sinkhorn.tol = 1e-6;
+        let r = entropic_gw(&prob, None, &go).map_err(s)?;
+        let pd = Mat::from_fn(b.mu.len(), a.mu.len(), |j, i| b.mu[j] * r.gamma[(j, i)]);
+        let e_direct = expected_error(&pd, &b.d, &t) * unit;
+        let (d_arg, d_sym) = argmax_errors(&pd, &b.d, &t, &ts);
+        let pu = Mat::from_fn(b.mu.len(), a.mu.len(), |j, _| b.mu[j]);
+        let e_unif = expected_error(&pu, &b.d, &t) * unit;
+        let cnt = t.iter().filter(|x| x.is_some()).count();
+        writeln!(
+            table,
+            "| {} → {} | {e_grid:.4} / {:.4} / {:.4} | {e_direct:.4} / {:.4} / {:.4} | {e_unif:.4} | {cnt} / {} |",
+            names[ia],
+            names[ib],
+            g_arg * unit,
+            g_sym * unit,
+            d_arg * unit,
+            d_sym * unit,
+            a.mu.len()
+        )
+        .ok();
+        results.push((e_grid, e_direct, e_unif, g_arg * unit, g_sym * unit));
+    }
+    let elapsed = t0.elapsed().as_secs_f64();
+    let mut md = String::new();
+    writeln!(md, "## fig5.2 — GW maps of FAUST shapes to the distorted grid\n").ok();
+    writeln!(
+        md,
+        "`cargo xtask repro fig5.2 --points {points}` ({elapsed:.0} s). Three FAUST (5k) shapes: \
+         {} and {} (one subject, two poses) and {} (another subject), each sampled to {points} \
+         points (§5.2.2: 10n area-weighted samples clustered to n, 5-NN Dijkstra distances, \
+         cluster-area measure) and mapped to the {side}×{side} distorted grid (α_x = 1.1, \
+         α_y = 1.2) by entropic GW (α = 0.005, 50 iterations; {gw_s:.1} s per shape). Rows: the \
+         shapes. Columns: the shape coloured by the grid coordinates pulled back through its \
+         fuzzy map (red along grid columns, blue along rows), then the images f0 = Γ[μ]f of \
+         the standardized Gaussian curvature, conformal factor and first WKS entry, and of the \
+         height of the samples (colour range shared per column).\n",
+        names[0], names[1], names[2]
+    )
+    .ok();
+    writeln!(md, "![fig5.2](figures/fig5_2_grid_images.png)\n").ok();
+    writeln!(
+        md,
+        "The fuzzy map A → grid → B (P(j|i) = μ_B,j Σ_c μ0,c Γ_B[c,j] Γ_A[c,i]) against FAUST's \
+         ground truth: mean over samples of the expected geodesic distance (graph distances of \
+         B's samples, ÷ √area(B)) between the mapped point and the true one (E), the distance of \
+         the most likely image (argmax) and its symmetry-aware variant (the smaller distance to \
+         the true or the left-right mirrored point, FAUST's .sym.vts), beside the direct GW map \
+         between the two shapes and the independent coupling (every point spread over B by \
+         μ_B: the chance level).\n"
+    )
+    .ok();
+    md.push_str(&table);
+    writeln!(
+        md,
+        "\nIn expected distance the grid route is {:.1}x / {:.1}x closer to the truth than \
+         chance for the same / the other subject. Intrinsic left-right symmetry is what the \
+         grid cannot resolve: the argmax error drops from {:.3} / {:.3} to {:.3} / {:.3} when \
+         mirrored matches are accepted. The grid is a common domain for learning (§5.2), not a \
+         correspondence method; the direct shape-to-shape GW map is given for scale.",
+        results[0].2 / results[0].0,
+        results[1].2 / results[1].0,
+        results[0].3,
+        results[1].3,
+        results[0].4,
+        results[1].4
+    )
+    .ok();
+    write_section("fig5.2", &md)?;
+    eprintln!("{md}");
+    Ok(())
+}
+
+/// Mean over pairs of the relative image distance ‖f0 − g0‖ / mean(‖f0‖, ‖g0‖).
+fn rel_distance(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
+    let n = |m: &Mat<f64>| {
+        let mut s = 0.0;
+        for j in 0..m.ncols() {
+            for i in 0..m.nrows() {
+                s += m[(i, j)] * m[(i, j)];
+            }
+        }
+        s.sqrt()
+    };
+    let (l, _, _) = hinge_loss(a.as_ref(), b.as_ref(), true, 0.0);
+    l / (0.5 * (n(a) + n(b)))
+}
+
+/// Images and fuzzy maps (initial map + one warm pass, as `map_images`), in parallel.
+fn images_and_maps(
+    layer: &MetricAlignmentLayer,
+    shapes: &[&PreparedShape],
+) -> R<(Vec<Mat<f64>>, Vec<noniso_gw::WarmState>)> {
+    let v: Vec<(Mat<f64>, noniso_gw::WarmState)> = shapes
+        .par_iter()
+        .map(|sh| {
+            let x = sh.input();
+            let st = layer.initial_state(&x).map_err(s)?;
+            let out = layer.forward(&x, &st).map_err(s)?;
+            Ok((out.images, out.state))
+        })
+        .collect::<R<_>>()?;
+    Ok(v.into_iter().unzip())
+}
+
+/// fig5.3/5.4 analogue: optimize D0 so that a centaur and a horse give similar images.
+fn fig5_4(args: &[&str]) -> R<()> {
+    let points = parse_usize(args, "--points", 500)?;
+    let epochs = parse_usize(args, "--epochs", 30)?;
+    let side = parse_usize(args, "--side", 32)?;
+    let t0 = Instant::now();
+    let root = crate::data::data_root();
+    let paths = DatasetPaths::new(&root, EvalDataset::ToscaIso5k);
+    let train_names = ["centaur0", "horse0"];
+    let held_names = ["centaur1", "horse5", "centaur2", "horse6"];
+    let prep = prep_options(points, &ALL, DistanceKind::Geodesic);
+    let all_names: Vec<&str> = train_names.iter().chain(&held_names).copied().collect();
+    eprintln!("fig5.4: preparing {} TOSCA shapes", all_names.len());
+    let shapes: Vec<PreparedShape> = all_names
+        .par_iter()
+        .map(|n| prepare_shape(&paths.mesh(n), n, &prep).map_err(s))
+        .collect::<R<_>>()?;
+    let meshes: Vec<TriMesh> = all_names
+        .iter()
+        .map(|n| read_mesh(paths.mesh(n)).map_err(s))
+        .collect::<R<_>>()?;
+    let st = Standardizer::fit(&[&shapes[0], &shapes[1]]).map_err(s)?;
+    let std_shapes: Vec<PreparedShape> = shapes
+        .iter()
+        .map(|sh| {
+            let mut c = sh.clone();
+            st.apply(&mut c.features);
+            c
+        })
+        .collect();
+    let refs: Vec<&PreparedShape> = std_shapes.iter().collect();
+    let mut layer = MetricAlignmentLayer::new(layer_options(GridKind::Distorted, side));
+    let mu0 = layer.mu0().to_vec();
+    let (before, states_before) = images_and_maps(&layer, &refs)?;
+    let mut so = SiameseOptions::default();
+    so.epochs = epochs;
+    so.all_pairs = true;
+    so.margin = 1.0;
+    so.learning_rate = 2e-3;
+    let inputs: Vec<LayerInput<'_>> = std_shapes[..2].iter().map(|s| s.input()).collect();
+    let ts = Instant::now();
+    let hist = train_siamese_with_progress(&mut layer, &inputs, &[0, 0], &so, &mut |e, l| {
+        eprintln!("  metric learning epoch {}/{epochs}: loss {l:.4}", e + 1)
+    })
+    .map_err(s)?;
+    let learn_s = ts.elapsed().as_secs_f64();
+    let (after, states_after) = images_and_maps(&layer, &refs)?;
+    // Image distances: the training pair and the held-out centaur/horse pairs.
+    let pairs = [(0usize, 1usize), (2, 3), (4, 5), (2, 5), (4, 3)];
+    let mut table = String::from(
+        "| pair | role | relative image distance, grid D0 | learned D0 | change |\n|---|---|---:|---:|---:|\n",
+    );
+    let mut held = (0.0, 0.0, 0usize);
+    for &(a, b) in &pairs {
+        let (x, y) = (rel_distance(&before[a], &before[b]), rel_distance(&after[a], &after[b]));
+        let role = if a == 0 { "trained on" } else { "held out" };
+        if a != 0 {
+            held.0 += x;
+            held.1 += y;
+            held.2 += 1;
+        }
+        writeln!(
+            table,
+            "| {} – {} | {role} | {x:.4} | {y:.4} | {:+.1} % |",
+            all_names[a],
+            all_names[b],
+            100.0 * (y / x - 1.0)
+        )
+        .ok();
+    }
+    // Figure: images (3 features) before/after for the trained pair, and the pulled-back grid
+    // colouring on both shapes before/after.
+    let cell_col = grid_colors(side);
+    let scale = (192 / side).max(1);
+    let mut rows = Vec::new();
+    for (imgs, states) in [(&before, &states_before), (&after, &states_after)] {
+        for si in 0..2 {
+            let mut tiles = Vec::new();
+            let cols = pulled_back_colors(
+                &meshes[si],
+                &shapes[si].positions,
+                &states[si].gamma,
+                &mu0,
+                &cell_col,
+            );
+            tiles.push(render_colored(&meshes[si], &cols)?);
+            for c in 0..imgs[si].ncols() {
+                let v: Vec<f64> = (0..side * side).map(|p| imgs[si][(p, c)]).collect();
+                let all: Vec<f64> = (0..2)
+                    .flat_map(|k| (0..side * side).map(move |p| (k, p)))
+                    .map(|(k, p)| before[k][(p, c)])
+                    .collect();
+                tiles.push(tile(&v, side, scale, percentile_range(&all)));
+            }
+            let r: Vec<&Image> = tiles.iter().collect();
+            rows.push(Image::hstack(&r, [255, 255, 255]));
+        }
+    }
+    std::fs::create_dir_all(figures()).map_err(s)?;
+    vstack(&rows, [255, 255, 255])
+        .write_png(figures().join("fig5_4_metric_learning.png"))
+        .map_err(s)?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    let first = hist.epoch_losses.first().copied().unwrap_or(f64::NAN);
+    let best = hist.epoch_losses[hist.kept_epoch];
+    let mut md = String::new();
+    writeln!(md, "## fig5.3/5.4 analogue — learning D0 for a centaur and a horse\n").ok();
+    writeln!(
+        md,
+        "`cargo xtask repro fig5.4 --points {points} --epochs {epochs} --side {side}` \
+         ({elapsed:.0} s, metric learning {learn_s:.0} s). TOSCA centaur0 and horse0 (two \
+         classes, no isometry between them) are sampled to {points} points with GC, CF and \
+         WKS features (standardized on the pair) and mapped to the {side}×{side} distorted grid; \
+         D0 is then optimized by the Siamese hinge loss (5.3) with both shapes labelled alike \
+         (so the loss is ‖f0 − g0‖), full-batch, {epochs} epochs, steps of at most 2e-3 per \
+         entry, through the implicit GW gradient of App. C. Training loss {first:.4} → \
+         {best:.4} (kept epoch {}). Rows: centaur0 and horse0 with the grid metric, then with \
+         the learned D0. Columns: the shape coloured by grid coordinates pulled back through \
+         its map, then the GC / CF / WKS images (colour range fixed by the grid-metric \
+         images).\n",
+        hist.kept_epoch + 1
+    )
+    .ok();
+    writeln!(md, "![fig5.4](figures/fig5_4_metric_learning.png)\n").ok();
+    writeln!(
+        md,
+        "Relative image distance ‖f0 − g0‖ / mean(‖f0‖, ‖g0‖) with fresh maps (50 + 5 GW \
+         iterations) under each metric, on the training pair and on held-out poses (centaur1/2, \
+         horse5/6):\n"
+    )
+    .ok();
+    md.push_str(&table);
+    writeln!(
+        md,
+        "\nHeld-out mean: {:.4} → {:.4} ({:+.1} %).",
+        held.0 / held.2 as f64,
+        held.1 / held.2 as f64,
+        100.0 * (held.1 / held.0 - 1.0)
+    )
+    .ok();
+    write_section("fig5.4", &md)?;
+    eprintln!("{md}");
+    Ok(())
+}
+
+#[derive(Clone)]
+struct Config {
+    name: &'static str,
+    grid: GridKind,
+    distance: DistanceKind,
+    features: Vec<Feature>,
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, var.sqrt())
+}
+
+/// Table 5.2's first row (metric learning vs the grid metric) at reduced size.
+fn table5_learning(args: &[&str]) -> R<()> {
+    let epochs = parse_usize(args, "--epochs", 200)?;
+    let siamese_epochs = parse_usize(args, "--siamese-epochs", 20)?;
+    let siamese_points = parse_usize(args, "--points", 300)?;
+    let siamese_side = parse_usize(args, "--side", 16)?;
+    let siamese_splits = parse_usize(args, "--splits", 3)?;
+    let points = siamese_points;
+    let t0 = Instant::now();
+    let root = crate::data::data_root();
+    let ds = Dataset::read(&root, root.join("classification/tosca_labels.txt")).map_err(s)?;
+    let labels = ds.labels();
+    let items: Vec<(PathBuf, String)> = ds
+        .shapes
+        .iter()
+        .map(|sh| (sh.path.clone(), sh.name.clone()))
+        .collect();
+    let mut o = GwcnnOptions::default();
+    o.metric_learning = None;
+    o.train.epochs = epochs;
+    let mut learn_note = String::new();
+    {
+        let sp_pts = siamese_points.min(points);
+        eprintln!(
+            "table5: metric learning, {siamese_epochs} Siamese epochs, {sp_pts} points per shape"
+        );
+        let small = prepare_shapes(
+            &items,
+            &prep_options(sp_pts, &ALL, DistanceKind::Geodesic),
+            &|_, _| {},
+        )
+        .map_err(s)?;
+        let splits = repeated_splits(&labels, 0.5, siamese_splits, 1000).map_err(s)?;
+        let (mut a0, mut m0, mut a1, mut m1) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let tl = Instant::now();
+        for (si, sp) in splits.iter().enumerate() {
+            for learn in [false, true] {
+                let train_refs: Vec<&PreparedShape> =
+                    sp.train.iter().map(|&i| &small[i]).collect();
+                let tr_lab: Vec<usize> = sp.train.iter().map(|&i| labels[i]).collect();
+                let mut oo = o.clone();
+                oo.side = siamese_side;
+                oo.train.seed = si as u64;
+                oo.cnn.seed = si as u64;
+                oo.metric_learning = learn.then(|| MetricLearning {
+                    epochs: siamese_epochs,
+                    margin: None,
+                    learning_rate: 1e-3,
+                    seed: si as u64,
+                });
+                let names: Vec<String> = ALL.iter().map(|f| f.name().to_string()).collect();
+                let (model, rep) = train_gwcnn(
+                    &train_refs,
+                    &tr_lab,
+                    &ds.classes,
+                    &names,
+                    &oo,
+                    &mut |st| {
+                        if let Stage::Siamese(e, n, l) = st {
+                            eprintln!("    split {si} Siamese epoch {}/{n}: loss {l:.4}", e + 1);
+                        }
+                    },
+                )
+                .map_err(s)?;
+                let all_refs: Vec<&PreparedShape> = small.iter().collect();
+                let pred = noniso_gwcnn::pipeline::predict(&model, &all_refs, &|_, _| {})
+                    .map_err(s)?;
+                let all: Vec<usize> = (0..labels.len()).collect();
+                let sc = score(&pred, &labels, &sp.test, &all);
+                eprintln!(
+                    "  split {si} learn={learn}: accuracy {:.3}, mAP {:.3} (margin {:?}, Siamese loss {:?} -> kept epoch {:?})",
+                    sc.accuracy,
+                    sc.map,
+                    rep.margin,
+                    rep.siamese_losses.first(),
+                    rep.siamese_kept_epoch
+                );
+                if learn {
+                    a1.push(sc.accuracy);
+                    m1.push(sc.map);
+                } else {
+                    a0.push(sc.accuracy);
+                    m0.push(sc.map);
+                }
+            }
+        }
+        let f = |v: &[f64], pct: bool| {
+            let (m, sd) = mean_std(v);
+            if pct {
+                format!("{:.1} ± {:.1}", 100.0 * m, 100.0 * sd)
+            } else {
+                format!("{m:.3} ± {sd:.3}")
+            }
+        };
+        writeln!(
+            learn_note,
+            "\nMetric learning (Table 5.2's first row), at reduced size because D0 has n0² \
+             entries and every step differentiates two GW solves: {sp_pts} points per shape, \
+             {siamese_side}×{siamese_side} grid, {siamese_epochs} Siamese epochs (automatic \
+             margin = mean image distance between classes; {:.0} s for {} splits × 2 runs), \
+             50 % training split, both rows at these settings:\n\n\
+             | D0 | accuracy (%) | mAP |\n|---|---:|---:|\n\
+             | distorted grid (no learning) | {} | {} |\n\
+             | learned by the Siamese loss (5.3) | {} | {} |\n",
+            tl.elapsed().as_secs_f64(),
+            siamese_splits,
+            f(&a0, true),
+            f(&m0, false),
+            f(&a1, true),
+            f(&m1, false)
+        )
+        .ok();
+    }
+    let mut md = String::new();
+    writeln!(md, "## table5-learning — metric learning on TOSCA\n").ok();
+    writeln!(
+        md,
+        "`cargo xtask repro table5 --learning --points {siamese_points} --side {siamese_side} \
+         --siamese-epochs {siamese_epochs} --splits {siamese_splits} --epochs {epochs}` ({:.0} s).",
+        t0.elapsed().as_secs_f64()
+    )
+    .ok();
+    md.push_str(&learn_note);
+    write_section("table5-learning", &md)?;
+    eprintln!("{md}");
+    Ok(())
+}
+
+/// Tables 5.1–5.3 analogue on TOSCA (100 shapes, 11 classes).
+fn table5(args: &[&str]) -> R<()> {
+    if args.contains(&"--learning") {
+        return table5_learning(args);
+    }
+    let points = parse_usize(args, "--points", 1000)?;
+    let repeats = parse_usize(args, "--splits", 5)?;
+    let epochs = parse_usize(args, "--epochs", 200)?;
+    let side = parse_usize(args, "--side", 32)?;
+    let t0 = Instant::now();
+    let root = crate::data::data_root();
+    let ds = Dataset::read(&root, root.join("classification/tosca_labels.txt")).map_err(s)?;
+    let labels = ds.labels();
+    let items: Vec<(PathBuf, String)> = ds
+        .shapes
+        .iter()
+        .map(|sh| (sh.path.clone(), sh.name.clone()))
+        .collect();
+    eprintln!(
+        "table5: preparing {} TOSCA shapes ({points} points, GC/CF/WKS)",
+        items.len()
+    );
+    let tp = Instant::now();
+    let geo = prepare_shapes(
+        &items,
+        &prep_options(points, &ALL, DistanceKind::Geodesic),
+        &|d, n| {
+            if d % 20 == 0 || d == n {
+                eprintln!("  prepared {d}/{n}");
+            }
+        },
+    )
+    .map_err(s)?;
+    let prep_s = tp.elapsed().as_secs_f64() / items.len() as f64;
+    // Same samples and features, Euclidean distances.
+    let euc: Vec<PreparedShape> = geo
+        .iter()
+        .map(|g| {
+            let n = g.positions.len();
+            let mut d = Mat::from_fn(n, n, |i, j| {
+                let (a, b) = (g.positions[i], g.positions[j]);
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            });
+            let mut m = 0.0f64;
+            for j in 0..n {
+                for i in 0..n {
+                    m = m.max(d[(i, j)]);
+                }
+            }
+            for j in 0..n {
+                for i in 0..n {
+                    d[(i, j)] /= m;
+                }
+            }
+            let mut e = g.clone();
+            e.d = d;
+            e.distance = DistanceKind::Euclidean;
+            e
+        })
+        .collect();
+    // Raw-feature images per (grid, distance): Γ does not depend on the features, and
+    // standardization commutes with the map (pipeline docs), so one mapping serves all
+    // feature subsets and splits.
+    let mut mapped: Vec<((GridKind, DistanceKind), Vec<Mat<f64>>, f64)> = Vec::new();
+    for key in [
+        (GridKind::Distorted, DistanceKind::Geodesic),
+        (GridKind::Augmented, DistanceKind::Geodesic),
+        (GridKind::Distorted, DistanceKind::Euclidean),
+    ] {
+        let layer = MetricAlignmentLayer::new(layer_options(key.0, side));
+        let src = if key.1 == DistanceKind::Geodesic { &geo } else { &euc };
+        let refs: Vec<&PreparedShape> = src.iter().collect();
+        eprintln!("table5: mapping to the {:?} grid ({:?} distances)", key.0, key.1);
+        let tm = Instant::now();
+        let imgs = map_images(&layer, &refs, &|d, n| {
+            if d % 20 == 0 || d == n {
+                eprintln!("  mapped {d}/{n}");
+            }
+        })
+        .map_err(s)?;
+        mapped.push((key, imgs, tm.elapsed().as_secs_f64() / refs.len() as f64));
+    }
+    let configs = vec![
+        Config {
+            name: "GC, CF, WKS, geodesic — distorted grid (no learning)",
+            grid: GridKind::Distorted,
+            distance: DistanceKind::Geodesic,
+            features: ALL.to_vec(),
+        },
+        Config {
+            name: "GC, CF, WKS, geodesic — augmented grid (no learning)",
+            grid: GridKind::Augmented,
+            distance: DistanceKind::Geodesic,
+            features: ALL.to_vec(),
+        },
+        Config {
+            name: "GC, CF, geodesic — distorted grid",
+            grid: GridKind::Distorted,
+            distance: DistanceKind::Geodesic,
+            features: vec![Feature::GaussianCurvature, Feature::ConformalFactor],
+        },
+        Config {
+            name: "GC, geodesic — distorted grid",
+            grid: GridKind::Distorted,
+            distance: DistanceKind::Geodesic,
+            features: vec![Feature::GaussianCurvature],
+        },
+        Config {
+            name: "GC, CF, WKS, Euclidean — distorted grid",
+            grid: GridKind::Distorted,
+            distance: DistanceKind::Euclidean,
+            features: ALL.to_vec(),
+        },
+    ];
+    let mut o = GwcnnOptions::default();
+    o.side = side;
+    o.metric_learning = None;
+    o.train.epochs = epochs;
+    let fractions = [0.5, 0.8];
+    let mut md_rows = String::new();
+    let mut summary: Vec<(String, f64, f64, f64, f64, f64, f64, f64, f64)> = Vec::new();
+    let tc = Instant::now();
+    let mut n_trainings = 0usize;
+    for cfg in &configs {
+        let (_, imgs, _) = mapped
+            .iter()
+            .find(|(k, _, _)| *k == (cfg.grid, cfg.distance))
+            .expect("mapped");
+        let cols: Vec<usize> = cfg
+            .features
+            .iter()
+            .map(|f| ALL.iter().position(|g| g == f).expect("feature"))
+            .collect();
+        let mut per_fraction = Vec::new();
+        for &frac in &fractions {
+            let splits = repeated_splits(&labels, frac, repeats, 1000).map_err(s)?;
+            let (mut accs, mut maps) = (Vec::new(), Vec::new());
+            for (si, sp) in splits.iter().enumerate() {
+                let train_refs: Vec<&PreparedShape> = sp.train.iter().map(|&i| &geo[i]).collect();
+                let mut st = Standardizer::fit(&train_refs).map_err(s)?;
+                st.mean = cols.iter().map(|&c| st.mean[c]).collect();
+                st.std = cols.iter().map(|&c| st.std[c]).collect();
+                let sel: Vec<Mat<f64>> = imgs
+                    .iter()
+                    .map(|m| {
+                        let mut x = Mat::from_fn(m.nrows(), cols.len(), |p, c| m[(p, cols[c])]);
+                        st.apply(&mut x);
+                        x
+                    })
+                    .collect();
+                let tr_imgs: Vec<Mat<f64>> = sp.train.iter().map(|&i| sel[i].clone()).collect();
+                let tr_lab: Vec<usize> = sp.train.iter().map(|&i| labels[i]).collect();
+                let mut oo = o.clone();
+                oo.grid = cfg.grid;
+                oo.train.seed = si as u64;
+                oo.cnn.seed = si as u64;
+                let (cnn, _) =
+                    train_classifier(&tr_imgs, &tr_lab, ds.classes.len(), &oo, &mut |_| {})
+                        .map_err(s)?;
+                n_trainings += 1;
+                let pred = predict_images(&cnn, &sel).map_err(s)?;
+                let all: Vec<usize> = (0..labels.len()).collect();
+                let sc = score(&pred, &labels, &sp.test, &all);
+                accs.push(sc.accuracy);
+                maps.push(sc.map);
+            }
+            let (am, asd) = mean_std(&accs);
+            let (mm, msd) = mean_std(&maps);
+            eprintln!(
+                "  {} | train {:.0} %: accuracy {:.1} ± {:.1} %, mAP {:.3} ± {:.3}",
+                cfg.name,
+                100.0 * frac,
+                100.0 * am,
+                100.0 * asd,
+                mm,
+                msd
+            );
+            per_fraction.push((am, asd, mm, msd));
+        }
+        summary.push((
+            cfg.name.to_string(),
+            per_fraction[0].0,
+            per_fraction[0].1,
+            per_fraction[0].2,
+            per_fraction[0].3,
+            per_fraction[1].0,
+            per_fraction[1].1,
+            per_fraction[1].2,
+            per_fraction[1].3,
+        ));
+    }
+    let cnn_s = tc.elapsed().as_secs_f64() / n_trainings.max(1) as f64;
+    // Metric learning (distorted grid + Siamese D0), at reduced size (D0 has n0² entries and
+    // every step differentiates two GW solves).
+    let sizes = ds.class_sizes();
+    let chance = *sizes.iter().max().unwrap_or(&1) as f64 / labels.len() as f64;
+    writeln!(
+        md_rows,
+        "| configuration | accuracy, 50 % train (%) | mAP, 50 % | accuracy, 80 % train (%) | mAP, 80 % |\n|---|---:|---:|---:|---:|"
+    )
+    .ok();
+    for r in &summary {
+        writeln!(
+            md_rows,
+            "| {} | {:.1} ± {:.1} | {:.3} ± {:.3} | {:.1} ± {:.1} | {:.3} ± {:.3} |",
+            r.0,
+            100.0 * r.1,
+            100.0 * r.2,
+            r.3,
+            r.4,
+            100.0 * r.5,
+            100.0 * r.6,
+            r.7,
+            r.8
+        )
+        .ok();
+    }
+    let elapsed = t0.elapsed().as_secs_f64();
+    let mut md = String::new();
+    writeln!(md, "## table5 — GWCNN classification and retrieval on TOSCA\n").ok();
+    writeln!(
+        md,
+        "`cargo xtask repro table5 --points {points} --splits {repeats} --epochs {epochs} \
+         --side {side}` \
+         ({elapsed:.0} s). SHREC'11 (the thesis's benchmark) is not available here; this is the \
+         analogue on the 100 TOSCA shapes of `classification/tosca_labels.txt` (11 classes of \
+         3 to 20 shapes: {}). Splits are stratified ({repeats} random splits per fraction, \
+         mean ± std): 50 % and 80 % of each class for training (the thesis's 10 / 20 and \
+         16 / 20 per class), the rest for testing. Accuracy = correctly classified test shapes; \
+         mAP = retrieval with the CNN's penultimate layer (each test shape queries all other \
+         99 shapes). Majority-class accuracy: {:.1} %. Per shape: {points} samples, {prep_s:.1} s \
+         preprocessing (sampling, 5-NN Dijkstra, GC, CF, 100-eigenpair WKS), then the GW map \
+         (α = 0.005, 50 + 5 iterations) to the {side}×{side} grid: {:.1} s. The CNN (our \
+         reading of Fig. 5.6: three conv3×3–BN–ReLU–maxpool blocks of 16/32/64 channels, \
+         dropout, FC 128 (descriptor), FC 11) is trained {epochs} epochs with Adam, l1 1e-4, \
+         l2 1e-5, weight decay 1e-5 (§5.4); {cnn_s:.1} s per training.\n",
+        ds.classes
+            .iter()
+            .zip(&sizes)
+            .map(|(c, n)| format!("{c} {n}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        100.0 * chance,
+        mapped[0].2
+    )
+    .ok();
+    writeln!(
+        md,
+        "Tables 5.2 (grid variants) and 5.3 (features, distances) analogue:\n"
+    )
+    .ok();
+    md.push_str(&md_rows);
+    write_section("table5", &md)?;
+    eprintln!("{md}");
+    Ok(())
+}
