@@ -156,12 +156,12 @@ fn pulled_back_colors(
         .collect()
 }
 
-fn render_colored(mesh: &TriMesh, colors: &[[f64; 3]]) -> R<Image> {
+fn render_colored(mesh: &TriMesh, colors: &[[f64; 3]], frame: Frame, view: View) -> R<Image> {
     let mut o = RenderOptions::default();
     o.width = 192;
     o.height = 192;
-    o.view = View::Front;
-    o.frame = Frame::default();
+    o.view = view;
+    o.frame = frame;
     render(mesh, &Shading::VertexColors(colors), &o).map_err(s)
 }
 
@@ -312,7 +312,7 @@ fn fig5_2(args: &[&str]) -> R<()> {
             .collect();
         let cols =
             pulled_back_colors(&meshes[si], &sh.positions, &states[si].gamma, &mu0, &cell_col);
-        let r = render_colored(&meshes[si], &cols)?;
+        let r = render_colored(&meshes[si], &cols, Frame::default(), View::Front)?;
         tiles.insert(0, r);
         let refs: Vec<&Image> = tiles.iter().collect();
         rows.push(Image::hstack(&refs, [255, 255, 255]));
@@ -386,7 +386,7 @@ fn fig5_2(args: &[&str]) -> R<()> {
     }
     let elapsed = t0.elapsed().as_secs_f64();
     let mut md = String::new();
-    writeln!(md, "## fig5.2 — GW maps of FAUST shapes to the distorted grid\n").ok();
+    writeln!(md, "## fig5.2: GW maps of FAUST shapes to the distorted grid\n").ok();
     writeln!(
         md,
         "`cargo xtask repro fig5.2 --points {points}` ({elapsed:.0} s). Three FAUST (5k) shapes: \
@@ -429,7 +429,7 @@ fn fig5_2(args: &[&str]) -> R<()> {
         results[1].4
     )
     .ok();
-    write_section("fig5.2", &md)?;
+    write_section("50_fig5.2", &md)?;
     eprintln!("{md}");
     Ok(())
 }
@@ -551,7 +551,8 @@ fn fig5_4(args: &[&str]) -> R<()> {
                 &mu0,
                 &cell_col,
             );
-            tiles.push(render_colored(&meshes[si], &cols)?);
+            // TOSCA is z-up; the side view shows the quadrupeds in profile.
+            tiles.push(render_colored(&meshes[si], &cols, Frame::z_up(), View::Side)?);
             for c in 0..imgs[si].ncols() {
                 let v: Vec<f64> = (0..side * side).map(|p| imgs[si][(p, c)]).collect();
                 let all: Vec<f64> = (0..2)
@@ -572,7 +573,7 @@ fn fig5_4(args: &[&str]) -> R<()> {
     let first = hist.epoch_losses.first().copied().unwrap_or(f64::NAN);
     let best = hist.epoch_losses[hist.kept_epoch];
     let mut md = String::new();
-    writeln!(md, "## fig5.3/5.4 analogue — learning D0 for a centaur and a horse\n").ok();
+    writeln!(md, "## fig5.3/5.4 analogue: learning D0 for a centaur and a horse\n").ok();
     writeln!(
         md,
         "`cargo xtask repro fig5.4 --points {points} --epochs {epochs} --side {side}` \
@@ -606,7 +607,7 @@ fn fig5_4(args: &[&str]) -> R<()> {
         100.0 * (held.1 / held.0 - 1.0)
     )
     .ok();
-    write_section("fig5.4", &md)?;
+    write_section("51_fig5.4", &md)?;
     eprintln!("{md}");
     Ok(())
 }
@@ -660,6 +661,7 @@ fn table5_learning(args: &[&str]) -> R<()> {
         .map_err(s)?;
         let splits = repeated_splits(&labels, 0.5, siamese_splits, 1000).map_err(s)?;
         let (mut a0, mut m0, mut a1, mut m1) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut losses = Vec::new();
         let tl = Instant::now();
         for (si, sp) in splits.iter().enumerate() {
             for learn in [false, true] {
@@ -704,6 +706,9 @@ fn table5_learning(args: &[&str]) -> R<()> {
                     rep.siamese_kept_epoch
                 );
                 if learn {
+                    if let (Some(&f), Some(k)) = (rep.siamese_losses.first(), rep.siamese_kept_epoch) {
+                        losses.push((f, rep.siamese_losses[k], rep.margin.unwrap_or(f64::NAN)));
+                    }
                     a1.push(sc.accuracy);
                     m1.push(sc.map);
                 } else {
@@ -729,18 +734,24 @@ fn table5_learning(args: &[&str]) -> R<()> {
              50 % training split, both rows at these settings:\n\n\
              | D0 | accuracy (%) | mAP |\n|---|---:|---:|\n\
              | distorted grid (no learning) | {} | {} |\n\
-             | learned by the Siamese loss (5.3) | {} | {} |\n",
+             | learned by the Siamese loss (5.3) | {} | {} |\n\n\
+             Siamese training loss per split (first epoch → kept epoch, margin): {}.\n",
             tl.elapsed().as_secs_f64(),
             siamese_splits,
             f(&a0, true),
             f(&m0, false),
             f(&a1, true),
-            f(&m1, false)
+            f(&m1, false),
+            losses
+                .iter()
+                .map(|(a, b, m)| format!("{a:.3} → {b:.3} (m = {m:.2})"))
+                .collect::<Vec<_>>()
+                .join("; ")
         )
         .ok();
     }
     let mut md = String::new();
-    writeln!(md, "## table5-learning — metric learning on TOSCA\n").ok();
+    writeln!(md, "## table5-learning: metric learning on TOSCA\n").ok();
     writeln!(
         md,
         "`cargo xtask repro table5 --learning --points {siamese_points} --side {siamese_side} \
@@ -749,7 +760,7 @@ fn table5_learning(args: &[&str]) -> R<()> {
     )
     .ok();
     md.push_str(&learn_note);
-    write_section("table5-learning", &md)?;
+    write_section("53_table5-learning", &md)?;
     eprintln!("{md}");
     Ok(())
 }
@@ -973,7 +984,7 @@ fn table5(args: &[&str]) -> R<()> {
     }
     let elapsed = t0.elapsed().as_secs_f64();
     let mut md = String::new();
-    writeln!(md, "## table5 — GWCNN classification and retrieval on TOSCA\n").ok();
+    writeln!(md, "## table5: GWCNN classification and retrieval on TOSCA\n").ok();
     writeln!(
         md,
         "`cargo xtask repro table5 --points {points} --splits {repeats} --epochs {epochs} \
@@ -1006,7 +1017,7 @@ fn table5(args: &[&str]) -> R<()> {
     )
     .ok();
     md.push_str(&md_rows);
-    write_section("table5", &md)?;
+    write_section("52_table5", &md)?;
     eprintln!("{md}");
     Ok(())
 }
