@@ -105,7 +105,72 @@ pub fn entries() -> Vec<Entry> {
             quick: true,
             run: dnd_bim_denoise,
         },
+        Entry {
+            name: "gw.tosca_classify_small",
+            quick: true,
+            run: gw_tosca_classify_small,
+        },
     ]
+}
+
+/// GWCNN end to end on a small TOSCA subset: 4 classes × 4 shapes (the first of each class in
+/// the labels file), 200 points, GC/CF/WKS, 16 × 16 distorted grid without metric learning,
+/// 100 CNN epochs; stratified 50 % split (seed 0). Chance is 25 %.
+fn gw_tosca_classify_small(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_gwcnn::dataset::{Dataset, stratified_split};
+    use noniso_gwcnn::pipeline::{
+        GwcnnOptions, PrepOptions, PreparedShape, predict, prepare_shapes, score, train_gwcnn,
+    };
+    let t = Instant::now();
+    let ds = Dataset::read(root, root.join("classification/tosca_labels.txt"))
+        .map_err(|e| e.to_string())?;
+    let want = ["cat", "centaur", "horse", "michael"];
+    let mut picked: Vec<usize> = Vec::new();
+    for w in want {
+        let c = ds
+            .classes
+            .iter()
+            .position(|x| x == w)
+            .ok_or(format!("class {w} missing"))?;
+        picked.extend(
+            ds.shapes
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.class == c)
+                .map(|(i, _)| i)
+                .take(4),
+        );
+    }
+    let items: Vec<(std::path::PathBuf, String)> = picked
+        .iter()
+        .map(|&i| (ds.shapes[i].path.clone(), ds.shapes[i].name.clone()))
+        .collect();
+    let labels: Vec<usize> = picked.iter().map(|&i| ds.shapes[i].class).collect();
+    let mut prep = PrepOptions::default();
+    prep.sampling = noniso_gw::SamplingOptions::with_n(200);
+    let shapes = prepare_shapes(&items, &prep, &|_, _| {}).map_err(|e| e.to_string())?;
+    let t_prep = t.elapsed().as_secs_f64();
+    let split = stratified_split(&labels, 0.5, 0).map_err(|e| e.to_string())?;
+    let train: Vec<&PreparedShape> = split.train.iter().map(|&i| &shapes[i]).collect();
+    let tl: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
+    let mut o = GwcnnOptions::default();
+    o.side = 16;
+    o.metric_learning = None;
+    o.train.epochs = 100;
+    o.train.batch_size = 4;
+    let names: Vec<String> = ["gc", "cf", "wks"].iter().map(|s| s.to_string()).collect();
+    let (model, _) = train_gwcnn(&train, &tl, &ds.classes, &names, &o, &mut |_| {})
+        .map_err(|e| e.to_string())?;
+    let all: Vec<&PreparedShape> = shapes.iter().collect();
+    let pred = predict(&model, &all, &|_, _| {}).map_err(|e| e.to_string())?;
+    let every: Vec<usize> = (0..shapes.len()).collect();
+    let sc = score(&pred, &labels, &split.test, &every);
+    Ok(vec![
+        Figure::accuracy("test_accuracy", sc.accuracy),
+        Figure::accuracy("retrieval_map", sc.map),
+        Figure::timing("prepare_s", t_prep),
+        Figure::timing("total_s", t.elapsed().as_secs_f64()),
+    ])
 }
 
 pub(crate) fn load(root: &Path, rel: &str) -> Result<TriMesh, String> {
