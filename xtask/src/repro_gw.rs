@@ -9,15 +9,14 @@ use std::time::Instant;
 use faer::Mat;
 use noniso_eval::{Dataset as EvalDataset, DatasetPaths, read_vts};
 use noniso_gw::{
-    Feature, GwOptions, GwProblem, LayerInput, LayerOptions,
-    MetricAlignmentLayer, SamplingOptions, SiameseOptions, entropic_gw, hinge_loss,
-    train_siamese_with_progress,
+    Feature, GwOptions, GwProblem, LayerInput, LayerOptions, MetricAlignmentLayer, SamplingOptions,
+    SiameseOptions, entropic_gw, hinge_loss, train_siamese_with_progress,
 };
 use noniso_gwcnn::dataset::{Dataset, repeated_splits};
 use noniso_gwcnn::pipeline::{
-    DistanceKind, GridKind, GwcnnOptions, MetricLearning, PrepOptions, PreparedShape,
-    Standardizer, Stage, layer_options, map_images, predict_images, prepare_shape,
-    prepare_shapes, score, train_classifier, train_gwcnn,
+    DistanceKind, GridKind, GwcnnOptions, MetricLearning, PrepOptions, PreparedShape, Stage,
+    Standardizer, layer_options, map_images, predict_images, prepare_shape, prepare_shapes, score,
+    train_classifier, train_gwcnn,
 };
 use noniso_mesh::TriMesh;
 use noniso_mesh::io::read_mesh;
@@ -171,9 +170,7 @@ fn expected_error(p: &Mat<f64>, db: &Mat<f64>, targets: &[Option<usize>]) -> f64
     let vals: Vec<f64> = targets
         .iter()
         .enumerate()
-        .filter_map(|(i, t)| {
-            t.map(|t| (0..p.nrows()).map(|j| p[(j, i)] * db[(j, t)]).sum::<f64>())
-        })
+        .filter_map(|(i, t)| t.map(|t| (0..p.nrows()).map(|j| p[(j, i)] * db[(j, t)]).sum::<f64>()))
         .collect();
     vals.iter().sum::<f64>() / vals.len().max(1) as f64
 }
@@ -253,7 +250,10 @@ fn fig5_2(args: &[&str]) -> R<()> {
         .iter()
         .map(|n| read_mesh(paths.mesh(n)).map_err(s))
         .collect::<R<_>>()?;
-    eprintln!("fig5.2: preparing {} FAUST shapes ({points} points)", names.len());
+    eprintln!(
+        "fig5.2: preparing {} FAUST shapes ({points} points)",
+        names.len()
+    );
     let shapes: Vec<PreparedShape> = names
         .par_iter()
         .map(|n| prepare_shape(&paths.mesh(n), n, &prep).map_err(s))
@@ -290,13 +290,22 @@ fn fig5_2(args: &[&str]) -> R<()> {
                 }
             };
             let img: Vec<f64> = (0..side * side)
-                .map(|p| (0..n).map(|i| state.gamma[(p, i)] * sh.mu[i] * val(i)).sum())
+                .map(|p| {
+                    (0..n)
+                        .map(|i| state.gamma[(p, i)] * sh.mu[i] * val(i))
+                        .sum()
+                })
                 .collect();
             per.push(img);
         }
         channels.push(per);
     }
-    let labels = ["Gaussian curvature", "conformal factor", "WKS (first)", "height"];
+    let labels = [
+        "Gaussian curvature",
+        "conformal factor",
+        "WKS (first)",
+        "height",
+    ];
     let nch = labels.len();
     let ranges: Vec<(f64, f64)> = (0..nch)
         .map(|c| {
@@ -310,8 +319,13 @@ fn fig5_2(args: &[&str]) -> R<()> {
         let mut tiles: Vec<Image> = (0..nch)
             .map(|c| tile(&channels[si][c], side, 6, ranges[c]))
             .collect();
-        let cols =
-            pulled_back_colors(&meshes[si], &sh.positions, &states[si].gamma, &mu0, &cell_col);
+        let cols = pulled_back_colors(
+            &meshes[si],
+            &sh.positions,
+            &states[si].gamma,
+            &mu0,
+            &cell_col,
+        );
         let r = render_colored(&meshes[si], &cols, Frame::default(), View::Front)?;
         tiles.insert(0, r);
         let refs: Vec<&Image> = tiles.iter().collect();
@@ -319,7 +333,8 @@ fn fig5_2(args: &[&str]) -> R<()> {
     }
     let fig = vstack(&rows, [255, 255, 255]);
     std::fs::create_dir_all(figures()).map_err(s)?;
-    fig.write_png(figures().join("fig5_2_grid_images.png")).map_err(s)?;
+    fig.write_png(figures().join("fig5_2_grid_images.png"))
+        .map_err(s)?;
 
     // Quantitative check with FAUST's ground truth: the fuzzy map A → grid → B.
     let area_b: Vec<f64> = meshes.iter().map(|m| m.total_area()).collect();
@@ -336,8 +351,7 @@ fn fig5_2(args: &[&str]) -> R<()> {
         let vts_a = read_vts(paths.vts(names[ia]), Some(meshes[ia].n_vertices())).map_err(s)?;
         let vts_b = read_vts(paths.vts(names[ib]), Some(meshes[ib].n_vertices())).map_err(s)?;
         let t = gt_targets(&meshes[ia], a, &meshes[ib], b, &vts_a, &vts_b);
-        let sym_b =
-            read_vts(paths.sym_vts(names[ib]), Some(meshes[ib].n_vertices())).map_err(s)?;
+        let sym_b = read_vts(paths.sym_vts(names[ib]), Some(meshes[ib].n_vertices())).map_err(s)?;
         let ts = gt_targets(&meshes[ia], a, &meshes[ib], b, &vts_a, &sym_b);
         let unit = b.sampled.d_scale / area_b[ib].sqrt();
         // Through the grid: P(j|i) = μB_j Σ_c μ0_c Γ_B[c, j] Γ_A[c, i].
@@ -386,7 +400,11 @@ fn fig5_2(args: &[&str]) -> R<()> {
     }
     let elapsed = t0.elapsed().as_secs_f64();
     let mut md = String::new();
-    writeln!(md, "## fig5.2: GW maps of FAUST shapes to the distorted grid\n").ok();
+    writeln!(
+        md,
+        "## fig5.2: GW maps of FAUST shapes to the distorted grid\n"
+    )
+    .ok();
     writeln!(
         md,
         "`cargo xtask repro fig5.2 --points {points}` ({elapsed:.0} s). Three FAUST (5k) shapes: \
@@ -520,7 +538,10 @@ fn fig5_4(args: &[&str]) -> R<()> {
     );
     let mut held = (0.0, 0.0, 0usize);
     for &(a, b) in &pairs {
-        let (x, y) = (rel_distance(&before[a], &before[b]), rel_distance(&after[a], &after[b]));
+        let (x, y) = (
+            rel_distance(&before[a], &before[b]),
+            rel_distance(&after[a], &after[b]),
+        );
         let role = if a == 0 { "trained on" } else { "held out" };
         if a != 0 {
             held.0 += x;
@@ -552,7 +573,12 @@ fn fig5_4(args: &[&str]) -> R<()> {
                 &cell_col,
             );
             // TOSCA is z-up; the side view shows the quadrupeds in profile.
-            tiles.push(render_colored(&meshes[si], &cols, Frame::z_up(), View::Side)?);
+            tiles.push(render_colored(
+                &meshes[si],
+                &cols,
+                Frame::z_up(),
+                View::Side,
+            )?);
             for c in 0..imgs[si].ncols() {
                 let v: Vec<f64> = (0..side * side).map(|p| imgs[si][(p, c)]).collect();
                 let all: Vec<f64> = (0..2)
@@ -573,7 +599,11 @@ fn fig5_4(args: &[&str]) -> R<()> {
     let first = hist.epoch_losses.first().copied().unwrap_or(f64::NAN);
     let best = hist.epoch_losses[hist.kept_epoch];
     let mut md = String::new();
-    writeln!(md, "## fig5.3/5.4 analogue: learning D0 for a centaur and a horse\n").ok();
+    writeln!(
+        md,
+        "## fig5.3/5.4 analogue: learning D0 for a centaur and a horse\n"
+    )
+    .ok();
     writeln!(
         md,
         "`cargo xtask repro fig5.4 --points {points} --epochs {epochs} --side {side}` \
@@ -611,6 +641,9 @@ fn fig5_4(args: &[&str]) -> R<()> {
     eprintln!("{md}");
     Ok(())
 }
+
+/// Mapped raw-feature images of every shape for one (grid, distance) and the seconds per shape.
+type MappedSet = ((GridKind, DistanceKind), Vec<Mat<f64>>, f64);
 
 #[derive(Clone)]
 struct Config {
@@ -665,36 +698,29 @@ fn table5_learning(args: &[&str]) -> R<()> {
         let tl = Instant::now();
         for (si, sp) in splits.iter().enumerate() {
             for learn in [false, true] {
-                let train_refs: Vec<&PreparedShape> =
-                    sp.train.iter().map(|&i| &small[i]).collect();
+                let train_refs: Vec<&PreparedShape> = sp.train.iter().map(|&i| &small[i]).collect();
                 let tr_lab: Vec<usize> = sp.train.iter().map(|&i| labels[i]).collect();
                 let mut oo = o.clone();
                 oo.side = siamese_side;
                 oo.train.seed = si as u64;
                 oo.cnn.seed = si as u64;
-                oo.metric_learning = learn.then(|| MetricLearning {
+                oo.metric_learning = learn.then_some(MetricLearning {
                     epochs: siamese_epochs,
                     margin: None,
                     learning_rate: 1e-3,
                     seed: si as u64,
                 });
                 let names: Vec<String> = ALL.iter().map(|f| f.name().to_string()).collect();
-                let (model, rep) = train_gwcnn(
-                    &train_refs,
-                    &tr_lab,
-                    &ds.classes,
-                    &names,
-                    &oo,
-                    &mut |st| {
+                let (model, rep) =
+                    train_gwcnn(&train_refs, &tr_lab, &ds.classes, &names, &oo, &mut |st| {
                         if let Stage::Siamese(e, n, l) = st {
                             eprintln!("    split {si} Siamese epoch {}/{n}: loss {l:.4}", e + 1);
                         }
-                    },
-                )
-                .map_err(s)?;
-                let all_refs: Vec<&PreparedShape> = small.iter().collect();
-                let pred = noniso_gwcnn::pipeline::predict(&model, &all_refs, &|_, _| {})
+                    })
                     .map_err(s)?;
+                let all_refs: Vec<&PreparedShape> = small.iter().collect();
+                let pred =
+                    noniso_gwcnn::pipeline::predict(&model, &all_refs, &|_, _| {}).map_err(s)?;
                 let all: Vec<usize> = (0..labels.len()).collect();
                 let sc = score(&pred, &labels, &sp.test, &all);
                 eprintln!(
@@ -706,7 +732,9 @@ fn table5_learning(args: &[&str]) -> R<()> {
                     rep.siamese_kept_epoch
                 );
                 if learn {
-                    if let (Some(&f), Some(k)) = (rep.siamese_losses.first(), rep.siamese_kept_epoch) {
+                    if let (Some(&f), Some(k)) =
+                        (rep.siamese_losses.first(), rep.siamese_kept_epoch)
+                    {
                         losses.push((f, rep.siamese_losses[k], rep.margin.unwrap_or(f64::NAN)));
                     }
                     a1.push(sc.accuracy);
@@ -828,16 +856,23 @@ fn table5(args: &[&str]) -> R<()> {
     // Raw-feature images per (grid, distance): Γ does not depend on the features, and
     // standardization commutes with the map (pipeline docs), so one mapping serves all
     // feature subsets and splits.
-    let mut mapped: Vec<((GridKind, DistanceKind), Vec<Mat<f64>>, f64)> = Vec::new();
+    let mut mapped: Vec<MappedSet> = Vec::new();
     for key in [
         (GridKind::Distorted, DistanceKind::Geodesic),
         (GridKind::Augmented, DistanceKind::Geodesic),
         (GridKind::Distorted, DistanceKind::Euclidean),
     ] {
         let layer = MetricAlignmentLayer::new(layer_options(key.0, side));
-        let src = if key.1 == DistanceKind::Geodesic { &geo } else { &euc };
+        let src = if key.1 == DistanceKind::Geodesic {
+            &geo
+        } else {
+            &euc
+        };
         let refs: Vec<&PreparedShape> = src.iter().collect();
-        eprintln!("table5: mapping to the {:?} grid ({:?} distances)", key.0, key.1);
+        eprintln!(
+            "table5: mapping to the {:?} grid ({:?} distances)",
+            key.0, key.1
+        );
         let tm = Instant::now();
         let imgs = map_images(&layer, &refs, &|d, n| {
             if d % 20 == 0 || d == n {
@@ -885,7 +920,7 @@ fn table5(args: &[&str]) -> R<()> {
     o.train.epochs = epochs;
     let fractions = [0.5, 0.8];
     let mut md_rows = String::new();
-    let mut summary: Vec<(String, f64, f64, f64, f64, f64, f64, f64, f64)> = Vec::new();
+    let mut summary: Vec<(String, [f64; 8])> = Vec::new();
     let tc = Instant::now();
     let mut n_trainings = 0usize;
     for cfg in &configs {
@@ -946,14 +981,16 @@ fn table5(args: &[&str]) -> R<()> {
         }
         summary.push((
             cfg.name.to_string(),
-            per_fraction[0].0,
-            per_fraction[0].1,
-            per_fraction[0].2,
-            per_fraction[0].3,
-            per_fraction[1].0,
-            per_fraction[1].1,
-            per_fraction[1].2,
-            per_fraction[1].3,
+            [
+                per_fraction[0].0,
+                per_fraction[0].1,
+                per_fraction[0].2,
+                per_fraction[0].3,
+                per_fraction[1].0,
+                per_fraction[1].1,
+                per_fraction[1].2,
+                per_fraction[1].3,
+            ],
         ));
     }
     let cnn_s = tc.elapsed().as_secs_f64() / n_trainings.max(1) as f64;
@@ -971,20 +1008,24 @@ fn table5(args: &[&str]) -> R<()> {
             md_rows,
             "| {} | {:.1} ± {:.1} | {:.3} ± {:.3} | {:.1} ± {:.1} | {:.3} ± {:.3} |",
             r.0,
-            100.0 * r.1,
-            100.0 * r.2,
-            r.3,
-            r.4,
-            100.0 * r.5,
-            100.0 * r.6,
-            r.7,
-            r.8
+            100.0 * r.1[0],
+            100.0 * r.1[1],
+            r.1[2],
+            r.1[3],
+            100.0 * r.1[4],
+            100.0 * r.1[5],
+            r.1[6],
+            r.1[7]
         )
         .ok();
     }
     let elapsed = t0.elapsed().as_secs_f64();
     let mut md = String::new();
-    writeln!(md, "## table5: GWCNN classification and retrieval on TOSCA\n").ok();
+    writeln!(
+        md,
+        "## table5: GWCNN classification and retrieval on TOSCA\n"
+    )
+    .ok();
     writeln!(
         md,
         "`cargo xtask repro table5 --points {points} --splits {repeats} --epochs {epochs} \

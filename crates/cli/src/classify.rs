@@ -13,8 +13,8 @@ use noniso_gw::{Feature, SamplingOptions};
 use noniso_gwcnn::dataset::{Dataset, stratified_split};
 use noniso_gwcnn::metrics::confusion;
 use noniso_gwcnn::pipeline::{
-    DistanceKind, GridKind, GwcnnModel, GwcnnOptions, MetricLearning, PrepOptions,
-    PreparedShape, Stage, predict, prepare_shapes, score, train_gwcnn,
+    DistanceKind, GridKind, GwcnnModel, GwcnnOptions, MetricLearning, PrepOptions, PreparedShape,
+    Stage, predict, prepare_shapes, score, train_gwcnn,
 };
 use serde_json::json;
 
@@ -202,7 +202,7 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     let mut o = GwcnnOptions::default();
     o.grid = grid;
     o.side = a.side;
-    o.metric_learning = (a.siamese_epochs > 0).then(|| MetricLearning {
+    o.metric_learning = (a.siamese_epochs > 0).then_some(MetricLearning {
         epochs: a.siamese_epochs,
         margin: a.margin,
         learning_rate: a.siamese_lr,
@@ -224,19 +224,25 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     } else {
         progress(a.epochs as u64, "classifier")
     };
-    let (model, report) = train_gwcnn(&refs, &train_labels, &ds.classes, &names, &o, &mut |s| {
-        match s {
-            Stage::Mapping(..) => {}
-            Stage::Siamese(e, _, l) => {
-                pb_s.set_position(e as u64 + 1);
-                pb_s.set_message(format!("loss {l:.3}"));
-            }
-            Stage::Classifier(e, _, l, acc) => {
-                pb_c.set_position(e as u64 + 1);
-                pb_c.set_message(format!("{l:.3} / {acc:.2}"));
-            }
-        }
-    })?;
+    let (model, report) =
+        train_gwcnn(
+            &refs,
+            &train_labels,
+            &ds.classes,
+            &names,
+            &o,
+            &mut |s| match s {
+                Stage::Mapping(..) => {}
+                Stage::Siamese(e, _, l) => {
+                    pb_s.set_position(e as u64 + 1);
+                    pb_s.set_message(format!("loss {l:.3}"));
+                }
+                Stage::Classifier(e, _, l, acc) => {
+                    pb_c.set_position(e as u64 + 1);
+                    pb_c.set_message(format!("{l:.3} / {acc:.2}"));
+                }
+            },
+        )?;
     pb_s.finish_and_clear();
     pb_c.finish_and_clear();
     model.save(&a.output)?;
@@ -283,7 +289,12 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             ds.shapes.len(),
             ds.classes.len(),
             report.cnn.epoch_loss.last().copied().unwrap_or(f64::NAN),
-            report.cnn.epoch_accuracy.last().copied().unwrap_or(f64::NAN),
+            report
+                .cnn
+                .epoch_accuracy
+                .last()
+                .copied()
+                .unwrap_or(f64::NAN),
             a.output.display(),
             total
         );
@@ -299,14 +310,18 @@ fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
     let mut labels = Vec::with_capacity(ds.shapes.len());
     for s in &ds.shapes {
         let c = &ds.classes[s.class];
-        let m = model.classes.iter().position(|x| x == c).ok_or_else(|| -> CliError {
-            format!(
-                "shape {} has class `{c}`, which the model does not know (its classes: {})",
-                s.name,
-                model.classes.join(", ")
-            )
-            .into()
-        })?;
+        let m = model
+            .classes
+            .iter()
+            .position(|x| x == c)
+            .ok_or_else(|| -> CliError {
+                format!(
+                    "shape {} has class `{c}`, which the model does not know (its classes: {})",
+                    s.name,
+                    model.classes.join(", ")
+                )
+                .into()
+            })?;
         labels.push(m);
     }
     let all: Vec<usize> = (0..ds.shapes.len()).collect();
@@ -377,9 +392,7 @@ fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
             if pred.classes[i] != labels[i] {
                 println!(
                     "  {}: {} predicted as {}",
-                    ds.shapes[i].name,
-                    model.classes[labels[i]],
-                    model.classes[pred.classes[i]]
+                    ds.shapes[i].name, model.classes[labels[i]], model.classes[pred.classes[i]]
                 );
             }
         }

@@ -237,9 +237,11 @@ pub fn shape_features_with(
     o: &FeatureOptions,
 ) -> Result<Mat<f64>> {
     let per_vertex = vertex_features(mesh, o)?;
-    Ok(Mat::from_fn(shape.points.len(), per_vertex.len(), |i, c| {
-        shape.points[i].interpolate(mesh, &per_vertex[c])
-    }))
+    Ok(Mat::from_fn(
+        shape.points.len(),
+        per_vertex.len(),
+        |i, c| shape.points[i].interpolate(mesh, &per_vertex[c]),
+    ))
 }
 
 /// Gaussian curvature and conformal factor per sampled point (n × 2): column 0 GC, column 1

@@ -249,7 +249,11 @@ fn siamese_training_decreases_the_hinge_loss() {
         hist.epoch_losses
     );
     // keep_best (§5.3): the kept D0 is the one of the smallest training loss.
-    let min = hist.epoch_losses.iter().cloned().fold(f64::INFINITY, f64::min);
+    let min = hist
+        .epoch_losses
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
     assert_eq!(hist.epoch_losses[hist.kept_epoch], min);
     // Re-mapping from scratch with the learned D0 (other local GW optima) is better too.
     assert!(after < 0.95 * before, "loss before {before}, after {after}");
@@ -286,15 +290,27 @@ fn first_wks_entry_is_symmetric_on_a_sphere_and_peaks_at_the_tips_of_an_ellipsoi
     let we = vertex_wks_first(&e, 36).unwrap();
     let (pole, eq) = (we[0], we[1 + 15 * 28]);
     assert!(pole > 2.0 * eq, "pole {pole} equator {eq}");
-    assert!((hi - lo) < 0.1 * (pole - eq), "sphere spread {} vs {}", hi - lo, pole - eq);
+    assert!(
+        (hi - lo) < 0.1 * (pole - eq),
+        "sphere spread {} vs {}",
+        hi - lo,
+        pole - eq
+    );
     // Scale invariance (unit-area normalization).
     let big = TriMesh::new(
-        e.vertices().iter().map(|p| [3.0 * p[0], 3.0 * p[1], 3.0 * p[2]]).collect(),
+        e.vertices()
+            .iter()
+            .map(|p| [3.0 * p[0], 3.0 * p[1], 3.0 * p[2]])
+            .collect(),
         e.faces().to_vec(),
     )
     .unwrap();
     let wb = vertex_wks_first(&big, 36).unwrap();
-    let dmax = we.iter().zip(&wb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let dmax = we
+        .iter()
+        .zip(&wb)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(dmax < 1e-6 * pole, "scale changed the WKS by {dmax}");
     // The three-feature default matrix has GC, CF, WKS columns in that order.
     let samp = sample_shape(&e, &SamplingOptions::with_n(60)).unwrap();

@@ -171,7 +171,12 @@ pub fn stratified_split(labels: &[usize], fraction: f64, seed: u64) -> Result<Sp
 ///
 /// # Errors
 /// As [`stratified_split`].
-pub fn repeated_splits(labels: &[usize], fraction: f64, count: usize, seed: u64) -> Result<Vec<Split>> {
+pub fn repeated_splits(
+    labels: &[usize],
+    fraction: f64,
+    count: usize,
+    seed: u64,
+) -> Result<Vec<Split>> {
     (0..count as u64)
         .map(|r| stratified_split(labels, fraction, seed.wrapping_add(r)))
         .collect()

@@ -70,7 +70,14 @@ pub fn mean_average_precision(
             used += 1;
         }
     }
-    (if used > 0 { total / used as f64 } else { f64::NAN }, used)
+    (
+        if used > 0 {
+            total / used as f64
+        } else {
+            f64::NAN
+        },
+        used,
+    )
 }
 
 #[cfg(test)]

@@ -14,8 +14,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use faer::Mat;
 use noniso_gw::{
-    Feature, FeatureOptions, LayerInput, LayerOptions, MetricAlignmentLayer,
-    SampledShape, SamplingOptions, SiameseOptions, hinge_loss, sample_shape, shape_features_with,
+    Feature, FeatureOptions, LayerInput, LayerOptions, MetricAlignmentLayer, SampledShape,
+    SamplingOptions, SiameseOptions, hinge_loss, sample_shape, shape_features_with,
     train_siamese_with_progress,
 };
 use noniso_mesh::MeshOptions;
@@ -465,8 +465,10 @@ pub fn train_gwcnn(
         });
     }
     let standardizer = Standardizer::fit(shapes)?;
-    let std_shapes: Vec<PreparedShape> =
-        shapes.iter().map(|s| standardized(s, &standardizer)).collect();
+    let std_shapes: Vec<PreparedShape> = shapes
+        .iter()
+        .map(|s| standardized(s, &standardizer))
+        .collect();
     let std_refs: Vec<&PreparedShape> = std_shapes.iter().collect();
     let mut layer = MetricAlignmentLayer::new(layer_options(o.grid, o.side));
     let mut report = TrainReport::default();
@@ -557,14 +559,20 @@ pub fn train_classifier(
         topts.augment = Augment::Dihedral;
     }
     let epochs = topts.epochs;
-    let hist = train(&mut cnn, &buf, labels, &topts, &mut |e, h: &TrainHistory| {
-        progress(Stage::Classifier(
-            e,
-            epochs,
-            h.epoch_loss.last().copied().unwrap_or(f64::NAN),
-            h.epoch_accuracy.last().copied().unwrap_or(f64::NAN),
-        ))
-    })?;
+    let hist = train(
+        &mut cnn,
+        &buf,
+        labels,
+        &topts,
+        &mut |e, h: &TrainHistory| {
+            progress(Stage::Classifier(
+                e,
+                epochs,
+                h.epoch_loss.last().copied().unwrap_or(f64::NAN),
+                h.epoch_accuracy.last().copied().unwrap_or(f64::NAN),
+            ))
+        },
+    )?;
     Ok((cnn, hist))
 }
 
@@ -757,9 +765,8 @@ impl GwcnnModel {
         };
         let arrays = read_npz(path)?;
         let get = |name: &str| arrays.iter().find(|(n, _)| n == name).map(|(_, a)| a);
-        let meta = get("meta_json").ok_or_else(|| {
-            perr("no `meta_json` array: not a noniso GWCNN model file".into())
-        })?;
+        let meta = get("meta_json")
+            .ok_or_else(|| perr("no `meta_json` array: not a noniso GWCNN model file".into()))?;
         let bytes: Vec<u8> = meta
             .data
             .iter()
@@ -781,7 +788,9 @@ impl GwcnnModel {
             )));
         }
         let d0 = if meta.learned_d0 {
-            let a = get("d0").ok_or_else(|| perr("the header says D0 was learned but there is no `d0` array".into()))?;
+            let a = get("d0").ok_or_else(|| {
+                perr("the header says D0 was learned but there is no `d0` array".into())
+            })?;
             let n0 = meta.side * meta.side;
             if a.shape != [n0, n0] {
                 return Err(perr(format!(

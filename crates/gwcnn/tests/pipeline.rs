@@ -208,7 +208,9 @@ fn labels_files_are_checked_and_splits_are_stratified() {
         std::fs::write(&p, text).unwrap();
         p
     };
-    let e = Dataset::read(&dir, write("cigar0.off\n")).unwrap_err().to_string();
+    let e = Dataset::read(&dir, write("cigar0.off\n"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("bad.txt:1") && e.contains("no class"), "{e}");
     let e = Dataset::read(&dir, write("cigar0.off a\ncigar0.off a\n"))
         .unwrap_err()
@@ -217,10 +219,17 @@ fn labels_files_are_checked_and_splits_are_stratified() {
     let e = Dataset::read(&dir, write("# c\nmissing.off a\n"))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("bad.txt:2") && e.contains("does not exist"), "{e}");
-    let e = Dataset::read(&dir, write("# nothing\n")).unwrap_err().to_string();
+    assert!(
+        e.contains("bad.txt:2") && e.contains("does not exist"),
+        "{e}"
+    );
+    let e = Dataset::read(&dir, write("# nothing\n"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("no shapes"), "{e}");
-    let e = Dataset::read(&dir, dir.join("nope.txt")).unwrap_err().to_string();
+    let e = Dataset::read(&dir, dir.join("nope.txt"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nope.txt"), "{e}");
 
     // TOSCA-like class sizes: 3..20.
