@@ -12,14 +12,14 @@ use noniso_spectral::{EigenOptions, generalized_eigen};
 
 use crate::pyenv::{median, run_script, workspace_root};
 
-const USAGE: &str =
-    "usage: cargo xtask bench eigen [--k 50,100,200] [--runs N] [--mesh PATH]... [--no-peer]";
+const USAGE: &str = "usage: cargo xtask bench eigen [--k 50,100,200] [--runs N] [--mesh PATH]... [--no-peer] [--breakdown]";
 
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut ks = vec![50usize, 100, 200];
     let mut runs = 3usize;
     let mut meshes: Vec<PathBuf> = Vec::new();
     let mut peer = true;
+    let mut breakdown = false;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -33,6 +33,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             "--runs" => runs = it.next().ok_or(USAGE)?.parse().map_err(|_| USAGE)?,
             "--mesh" => meshes.push(PathBuf::from(it.next().ok_or(USAGE)?)),
             "--no-peer" => peer = false,
+            "--breakdown" => breakdown = true,
             _ => return Err(USAGE.into()),
         }
     }
@@ -101,6 +102,27 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 last = Some(r);
             }
             let r = last.ok_or("--runs must be positive")?;
+            if breakdown {
+                let t = &r.info.timings;
+                eprintln!(
+                    "{name} k={k}: total {:.4} | factorization {:.4} operator {:.4} orthogonalization {:.4} rayleigh-ritz {:.4} restart {:.4} residuals {:.4} inertia {:.4} | restarts {} applications {} m {} p {} residual evaluations {} refinements {} rescues {}",
+                    t.total,
+                    t.factorization,
+                    t.operator,
+                    t.orthogonalization,
+                    t.rayleigh_ritz,
+                    t.restart,
+                    t.residuals,
+                    t.inertia,
+                    r.info.restarts,
+                    r.info.applications,
+                    r.info.basis_size,
+                    r.info.kept,
+                    r.info.residual_evaluations,
+                    r.info.refinements,
+                    r.info.rescues,
+                );
+            }
             let ours_t = median(&times);
             let maxres = r.info.residuals.iter().cloned().fold(0.0, f64::max);
             let inertia = match r.info.inertia_check {

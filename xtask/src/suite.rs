@@ -169,7 +169,7 @@ fn gw_tosca_classify_small(root: &Path) -> Result<Vec<Figure>, String> {
         Figure::accuracy("test_accuracy", sc.accuracy),
         Figure::accuracy("retrieval_map", sc.map),
         Figure::timing("prepare_s", t_prep),
-        Figure::timing("total_s", t.elapsed().as_secs_f64()),
+        Figure::timing("pipeline_s", t.elapsed().as_secs_f64()),
     ])
 }
 

@@ -17,9 +17,12 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use faer::{Mat, MatRef};
+use faer::{Mat, MatMut, MatRef, Par};
 
-use crate::dense::{matmul, matmul_tn, sparse_times_dense, sym_eig};
+use crate::dense::{
+    gram, matmul, matmul_tn, scaled_sparse_times_dense, sparse_times_dense, sym_eig,
+};
+use crate::lanczos::small_cholesky;
 
 use crate::error::{Result, SpectralError};
 use crate::factor::{Inertia, SparseCholesky, SymbolicPattern, inertia, shifted_matrix};
@@ -337,44 +340,111 @@ fn dense_eigen(
 /// One step of subspace iteration followed by Rayleigh–Ritz in the pencil (W, Â):
 /// Φ' = (W − σÂ)⁻¹ Â Φ (computed as Â^{-1/2} T X), columns rescaled by λ_i − σ, then the
 /// p × p problem Φ'ᵀWΦ' z = μ Φ'ᵀÂΦ' z. Removes the rounding-level high-frequency error that
-/// limits the residual of shift-invert Ritz vectors (≈ ε‖S‖/|σ|). Returns (λ, Φ, WΦ) of the
-/// first `keep` refined pairs.
+/// limits the residual of shift-invert Ritz vectors (≈ ε‖S‖/|σ|). Returns λ, Φ and the relative
+/// residuals ρ of the first `keep` refined pairs.
+///
+/// Everything is computed in the scaled variables B = Â^{1/2}Φ' (= T X diag(λ − σ)) and
+/// S B = Â^{-1/2} W Φ': the Gram matrices are BᵀB and Bᵀ(SB), and for a refined pair
+/// (μ, Φ'z) the residual W Φ'z − μ Â Φ'z = Â^{1/2}(SBz − μBz), whose Â⁻¹-norm is the plain
+/// norm of SBz − μBz (so Φ'z and W Φ'z are never formed separately).
 fn refine(
     op: &ShiftInvertOp,
     w: &SparseMat,
-    mhat: &[f64],
     inv_sqrt: &[f64],
     x: MatRef<'_, f64>,
     lam: &[f64],
     sigma: f64,
     keep: usize,
-) -> Option<(Vec<f64>, Mat<f64>, Mat<f64>)> {
+) -> Option<(Vec<f64>, Mat<f64>, Vec<f64>)> {
+    use faer::linalg::triangular_solve::{
+        solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+    };
     let (n, p) = (x.nrows(), x.ncols());
-    let mut tx = Mat::<f64>::zeros(n, p);
-    op.apply(x, tx.as_mut());
-    let phi = Mat::<f64>::from_fn(n, p, |i, j| tx[(i, j)] * inv_sqrt[i] * (lam[j] - sigma));
-    let wphi = sparse_times_dense(w, phi.as_ref());
-    let aphi = Mat::<f64>::from_fn(n, p, |i, j| phi[(i, j)] * mhat[i]);
-    let ga = matmul_tn(phi.as_ref(), aphi.as_ref());
-    let gw = matmul_tn(phi.as_ref(), wphi.as_ref());
-    let ga = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (ga[(i, j)] + ga[(j, i)]));
+    let mut b = Mat::<f64>::zeros(n, p);
+    op.apply(x, b.as_mut());
+    for j in 0..p {
+        let s = lam[j] - sigma;
+        for v in col_mut(b.as_mut(), j) {
+            *v *= s;
+        }
+    }
+    // G_A = BᵀB and G_W = Bᵀ(SB); SB is formed a few columns at a time and not kept.
+    let ga = gram(b.as_ref());
+    let mut gw = Mat::<f64>::zeros(p, p);
+    let mut j0 = 0;
+    while j0 < p {
+        let len = REFINE_COLS.min(p - j0);
+        let sb = scaled_sparse_times_dense(w, Some(inv_sqrt), b.as_ref().subcols(j0, len));
+        gw.as_mut()
+            .subcols_mut(j0, len)
+            .copy_from(matmul_tn(b.as_ref(), sb.as_ref()).as_ref());
+        j0 += len;
+    }
     let gw = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (gw[(i, j)] + gw[(j, i)]));
-    // G_A^{-1/2} from its eigendecomposition (G_A ≈ I: the columns are nearly A-orthonormal).
-    let (ea, qa) = sym_eig(ga.as_ref()).ok()?;
-    if ea[0] <= 1e-12 * ea[p - 1] {
+    // Reduction with the Cholesky factor G_A = RᵀR (G_A ≈ I: the columns are nearly
+    // A-orthonormal): C = R⁻ᵀ G_W R⁻¹, C u = μ u, z = R⁻¹ u.
+    let r = small_cholesky(ga.as_ref())?;
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for j in 0..p {
+        lo = lo.min(r[(j, j)]);
+        hi = hi.max(r[(j, j)]);
+    }
+    if lo * lo <= 1e-12 * hi * hi {
         return None;
     }
-    let ginv = Mat::<f64>::from_fn(p, p, |i, j| {
-        (0..p).map(|t| qa[(i, t)] * qa[(j, t)] / ea[t].sqrt()).sum()
-    });
-    let c = &ginv * &gw * &ginv;
+    let mut t = gw;
+    solve_lower_triangular_in_place(r.transpose(), t.as_mut(), Par::Seq);
+    let mut c = t.transpose().to_owned();
+    solve_lower_triangular_in_place(r.transpose(), c.as_mut(), Par::Seq);
     let c = Mat::<f64>::from_fn(p, p, |i, j| 0.5 * (c[(i, j)] + c[(j, i)]));
     let (mu, u) = sym_eig(c.as_ref()).ok()?;
     let q = keep.min(p);
-    let z = &ginv * u.as_ref().subcols(0, q);
-    let phi2 = matmul(phi.as_ref(), z.as_ref());
-    let wphi2 = matmul(wphi.as_ref(), z.as_ref());
-    Some((mu[..q].to_vec(), phi2, wphi2))
+    let mut z = u.as_ref().subcols(0, q).to_owned();
+    solve_upper_triangular_in_place(r.as_ref(), z.as_mut(), Par::Seq);
+    let mut bz = matmul(b.as_ref(), z.as_ref());
+    drop(b);
+    // Residuals ‖S Bz − μ Bz‖ / (|μ| + 1), S Bz again a few columns at a time.
+    let mut res = Vec::with_capacity(q);
+    let mut j0 = 0;
+    while j0 < q {
+        let len = REFINE_COLS.min(q - j0);
+        let sbz = scaled_sparse_times_dense(w, Some(inv_sqrt), bz.as_ref().subcols(j0, len));
+        for jj in 0..len {
+            let m = mu[j0 + jj];
+            let s: f64 = col(sbz.as_ref(), jj)
+                .iter()
+                .zip(col(bz.as_ref(), j0 + jj))
+                .map(|(&a, &b)| (a - m * b) * (a - m * b))
+                .sum();
+            res.push(s.sqrt() / (m.abs() + 1.0));
+        }
+        j0 += len;
+    }
+    for j in 0..q {
+        for (v, &d) in col_mut(bz.as_mut(), j).iter_mut().zip(inv_sqrt) {
+            *v *= d;
+        }
+    }
+    Some((mu[..q].to_vec(), bz, res))
+}
+
+/// Columns of SB formed at a time in [`refine`].
+const REFINE_COLS: usize = 16;
+
+/// Column `j` of a column-major matrix as a slice.
+fn col(m: MatRef<'_, f64>, j: usize) -> &[f64] {
+    m.col(j)
+        .try_as_col_major()
+        .expect("contiguous column")
+        .as_slice()
+}
+
+/// Column `j` of a column-major matrix as a mutable slice.
+fn col_mut(m: MatMut<'_, f64>, j: usize) -> &mut [f64] {
+    m.col_mut(j)
+        .try_as_col_major_mut()
+        .expect("contiguous column")
+        .as_slice_mut()
 }
 
 /// Residuals ρ_j from precomputed WΦ (columns in parallel).
@@ -440,9 +510,6 @@ fn lanczos_eigen(
         }
     };
     let norm_s = gershgorin(w, mhat);
-    // Raw Ritz vectors are refined once their residual is within this of the rounding level.
-    let trigger =
-        (1e4 * opts.tol).max(1e3 * f64::EPSILON * norm_s * (1.0f64).max(1.0 / sigma.abs()));
 
     let mut rescues = 0usize;
     let mut refinements = 0usize;
@@ -466,48 +533,45 @@ fn lanczos_eigen(
     };
     let mut monitor = |snap: &RitzSnapshot<'_>| -> Control {
         let pk = snap.vectors.ncols();
-        // Skip the true residuals while the Krylov estimates show the wanted pairs are far from
-        // converged: a relative T-residual ‖Tx − θx‖/θ above 1e-6 means ρ ≳ 1e-6·λ̂/(λ̂+1),
-        // far above any useful tolerance.
-        if snap.estimates[..k]
-            .iter()
-            .zip(snap.theta)
-            .any(|(&e, &t)| e.is_finite() && e > 1e-6 * t.abs())
-        {
+        // True residuals are evaluated only when the Krylov estimates say every wanted pair may
+        // pass. For a Ritz pair (θ, x) of T with ‖Tx − θx‖ = e, one step of subspace iteration
+        // (as in `refine`) gives φ' = Â^{-1/2}Tx/θ with (W − λÂ)φ' = −Â^{1/2}(Tx − θx)/θ², so
+        // its relative residual is about e(λ̂ − σ)²/(|λ̂| + 1). Estimates are NaN after a
+        // re-seeded basis: then the residuals are always evaluated.
+        let may_pass = (0..k).all(|j| {
+            let e = snap.estimates[j];
+            let l = lam_of(snap.theta[j]);
+            !e.is_finite()
+                || e * (l - sigma).powi(2) / (l.abs() + 1.0) <= accept(opts.tol, norm_s, l)
+        });
+        if !may_pass {
             return Control::Continue;
         }
         let tr = Instant::now();
         evaluations += 1;
         let lam: Vec<f64> = snap.theta[..pk].iter().map(|&t| lam_of(t)).collect();
-        let phi = to_phi(snap.vectors);
-        let res = relative_residuals(w, mhat, &lam, phi.as_ref());
-        let mut c = (lam, phi, res);
-        if conv_count(&c.2, &c.0) < k
-            && c.2[..k].iter().all(|&r| r <= trigger)
-            && snap.estimates[..k]
-                .iter()
-                .zip(snap.theta)
-                .all(|(&e, &t)| !e.is_finite() || e <= 1e-6 * t.abs())
-        {
-            // Refine in the span of all kept pairs (the extra vectors absorb the components
-            // along the next eigenvectors), keep the wanted ones plus two blocks.
-            let keep = (k + 2 * opts.block_size.unwrap_or(8).max(1)).min(pk);
-            if let Some((l2, p2, wp2)) =
-                refine(&op, w, mhat, &inv_sqrt, snap.vectors, &c.0, sigma, keep)
-            {
+        // Refine in the span of all kept pairs (the extra vectors absorb the components along
+        // the next eigenvectors), keep the wanted ones plus two blocks; the raw Ritz vectors
+        // (residual floor ≈ ε‖S‖/|σ|) are the fallback when the refinement breaks down.
+        let keep = (k + 2 * opts.block_size.unwrap_or(8).max(1)).min(pk);
+        let c = match refine(&op, w, &inv_sqrt, snap.vectors, &lam, sigma, keep) {
+            Some(refined) => {
                 refinements += pk;
-                let r2 = residuals_from(wp2.as_ref(), p2.as_ref(), mhat, &l2);
-                c = (l2, p2, r2);
+                refined
             }
-        }
+            None => {
+                let phi = to_phi(snap.vectors);
+                let res = relative_residuals(w, mhat, &lam, phi.as_ref());
+                (lam, phi, res)
+            }
+        };
         t_res += tr.elapsed().as_secs_f64();
         let conv = conv_count(&c.2, &c.0);
-        let (lam, res) = (c.0.clone(), c.2.clone());
+        let lam = c.0.clone();
         cand = Some(c);
         if conv < k {
             return Control::Continue;
         }
-        let _ = res;
         if !opts.check_inertia {
             return Control::Stop;
         }

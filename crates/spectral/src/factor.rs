@@ -12,6 +12,7 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, supernodal,
 };
 use faer::sparse::{SparseColMat, Triplet};
+use faer::traits::pulp::{Arch, Simd, WithSimd};
 use faer::{Conj, MatMut, Par, Side, Spec};
 
 use crate::error::{Result, SpectralError};
@@ -36,6 +37,10 @@ pub fn shifted_matrix(w: &SparseMat, mass: &[f64], tau: f64) -> SparseMat {
 #[derive(Debug)]
 pub struct SymbolicPattern {
     symbolic: SymbolicCholesky<usize>,
+    /// Fill-reducing permutation: row i of the factor is row `perm_fwd[i]` of the matrix.
+    perm_fwd: Vec<usize>,
+    /// Inverse permutation: row i of the matrix is row `perm_inv[i]` of the factor.
+    perm_inv: Vec<usize>,
 }
 
 impl SymbolicPattern {
@@ -51,7 +56,26 @@ impl SymbolicPattern {
                     what: "symbolic analysis".into(),
                     message: format!("{e:?}"),
                 })?;
-        Ok(Self { symbolic })
+        let n = k.nrows();
+        let (perm_fwd, perm_inv) = match symbolic.perm() {
+            Some(p) => (p.arrays().0.to_vec(), p.arrays().1.to_vec()),
+            None => ((0..n).collect(), (0..n).collect()),
+        };
+        Ok(Self {
+            symbolic,
+            perm_fwd,
+            perm_inv,
+        })
+    }
+
+    /// Fill-reducing permutation: row i of the factor is row `perm_fwd()[i]` of the matrix.
+    pub fn perm_fwd(&self) -> &[usize] {
+        &self.perm_fwd
+    }
+
+    /// Inverse of [`Self::perm_fwd`].
+    pub fn perm_inv(&self) -> &[usize] {
+        &self.perm_inv
     }
 
     /// Number of nonzeros stored in the factor.
@@ -101,6 +125,82 @@ impl SparseCholesky {
         self.n
     }
 
+    /// The symbolic analysis (ordering and supernodes) the factor was computed on.
+    pub fn pattern(&self) -> &SymbolicPattern {
+        &self.pattern
+    }
+
+    /// Row width (number of right-hand sides, padded) of the interleaved layout of
+    /// [`Self::solve_interleaved`] for `cols` ≤ [`Self::max_interleaved`] right-hand sides:
+    /// `cols` rounded up to a multiple of the SIMD width.
+    #[track_caller]
+    pub fn interleaved_width(cols: usize) -> usize {
+        assert!(
+            (1..=Self::max_interleaved()).contains(&cols),
+            "interleaved_width: {cols} columns"
+        );
+        cols.next_multiple_of(simd_lanes())
+    }
+
+    /// Most right-hand sides one interleaved solve takes on this machine: 4 SIMD vectors per
+    /// row (16 with AVX2).
+    pub fn max_interleaved() -> usize {
+        4 * simd_lanes()
+    }
+
+    /// Solves K y = x in place for right-hand sides stored row-interleaved in the factor's
+    /// (permuted) row order: entry c of right-hand side row i is `x[i * width + c]`, where
+    /// `width` comes from [`Self::interleaved_width`] (padding columns may hold anything;
+    /// they are solved too). Sequential; each right-hand side is computed by the same
+    /// operations whatever the width, so results do not depend on how columns are grouped.
+    ///
+    /// # Panics
+    /// If `x.len() != n · width` or `width` is not a valid interleaved width.
+    #[track_caller]
+    pub fn solve_interleaved(&self, x: &mut [f64], width: usize) {
+        assert_eq!(
+            x.len(),
+            self.n * width,
+            "solve_interleaved: length mismatch"
+        );
+        struct Solve<'a> {
+            sn: &'a supernodal::SymbolicSupernodalCholesky<usize>,
+            values: &'a [f64],
+            x: &'a mut [f64],
+            width: usize,
+        }
+        impl WithSimd for Solve<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, simd: S) {
+                let lanes = S::F64_LANES;
+                let v = self.width / lanes;
+                assert!(
+                    self.width % lanes == 0 && (1..=4).contains(&v),
+                    "solve_interleaved: width {} is not an interleaved width",
+                    self.width,
+                );
+                let (xs, _) = S::as_mut_simd_f64s(self.x);
+                let (sn, values) = (self.sn, self.values);
+                match v {
+                    1 => interleaved_solve::<S, 1>(simd, sn, values, xs),
+                    2 => interleaved_solve::<S, 2>(simd, sn, values, xs),
+                    3 => interleaved_solve::<S, 3>(simd, sn, values, xs),
+                    _ => interleaved_solve::<S, 4>(simd, sn, values, xs),
+                }
+            }
+        }
+        let SymbolicCholeskyRaw::Supernodal(sn) = self.pattern.symbolic.raw() else {
+            unreachable!("the pattern is always analysed as supernodal")
+        };
+        Arch::new().dispatch(Solve {
+            sn,
+            values: &self.values,
+            x,
+            width,
+        });
+    }
+
     /// Overwrites `rhs` (n × m) with K⁻¹ rhs.
     #[track_caller]
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>, par: Par) {
@@ -114,6 +214,190 @@ impl SparseCholesky {
             par,
             MemStack::new(&mut mem),
         );
+    }
+}
+
+/// Number of f64 lanes of the SIMD level this machine runs the interleaved solve with.
+fn simd_lanes() -> usize {
+    struct Lanes;
+    impl WithSimd for Lanes {
+        type Output = usize;
+        #[inline(always)]
+        fn with_simd<S: Simd>(self, _simd: S) -> usize {
+            S::F64_LANES
+        }
+    }
+    Arch::new().dispatch(Lanes)
+}
+
+/// Columns of a supernode processed together against its off-diagonal rows (each row of the
+/// right-hand side is then loaded once per that many columns instead of once per column):
+/// 4 for rows of up to 2 SIMD vectors, else 2 (the solved rows stay in registers).
+const fn column_block(v: usize) -> usize {
+    if v <= 2 { 4 } else { 2 }
+}
+
+/// Forward update of the off-diagonal rows of one supernode for `B` of its columns:
+/// x[r] −= Σ_j L[r, j] x_j over the columns j whose values are `cols` (starting at their first
+/// off-diagonal entry) and whose solved rows are `xtop`.
+#[inline(always)]
+fn forward_rows<S: Simd, const V: usize, const B: usize>(
+    simd: S,
+    x: &mut [S::f64s],
+    xtop: &[[S::f64s; V]; B],
+    cols: [&[f64]; B],
+    pattern: &[usize],
+) {
+    for (idx, &r) in pattern.iter().enumerate() {
+        let xr = &mut x[r * V..r * V + V];
+        let mut acc = [simd.splat_f64s(0.0); V];
+        acc.copy_from_slice(xr);
+        for jj in 0..B {
+            let l = simd.splat_f64s(cols[jj][idx]);
+            for (a, &b) in acc.iter_mut().zip(&xtop[jj]) {
+                *a = simd.negate_mul_add_e_f64s(l, b, *a);
+            }
+        }
+        xr.copy_from_slice(&acc);
+    }
+}
+
+/// Backward counterpart of [`forward_rows`]: acc_j −= Σ_r L[r, j] x[r] for `B` columns.
+#[inline(always)]
+fn backward_rows<S: Simd, const V: usize, const B: usize>(
+    simd: S,
+    x: &[S::f64s],
+    acc: &mut [[S::f64s; V]; B],
+    cols: [&[f64]; B],
+    pattern: &[usize],
+) {
+    for (idx, &r) in pattern.iter().enumerate() {
+        let xr = &x[r * V..r * V + V];
+        for jj in 0..B {
+            let l = simd.splat_f64s(cols[jj][idx]);
+            for (a, &b) in acc[jj].iter_mut().zip(xr) {
+                *a = simd.negate_mul_add_e_f64s(l, b, *a);
+            }
+        }
+    }
+}
+
+/// Forward and backward substitution L Lᵀ y = x on a row-interleaved block (`x` has V SIMD
+/// vectors per row, rows in the factor's order), supernode by supernode: a small dense
+/// triangular solve on the diagonal block, then the off-diagonal rows updated a few columns
+/// at a time ([`column_block`]) with the solved rows held in registers. No per-supernode dense-kernel dispatch
+/// (the factors of surface meshes have many small supernodes, where that dispatch dominated).
+#[inline(always)]
+fn interleaved_solve<S: Simd, const V: usize>(
+    simd: S,
+    sn: &supernodal::SymbolicSupernodalCholesky<usize>,
+    values: &[f64],
+    x: &mut [S::f64s],
+) {
+    let llt = supernodal::SupernodalLltRef::new(sn, values);
+    let zero = simd.splat_f64s(0.0);
+    let row = |x: &[S::f64s], r: usize| -> [S::f64s; V] {
+        let mut out = [zero; V];
+        out.copy_from_slice(&x[r * V..r * V + V]);
+        out
+    };
+    let fnma = |acc: &mut [S::f64s], l: f64, xi: &[S::f64s]| {
+        let l = simd.splat_f64s(l);
+        for (a, &b) in acc.iter_mut().zip(xi) {
+            *a = simd.negate_mul_add_e_f64s(l, b, *a);
+        }
+    };
+    for s in 0..sn.n_supernodes() {
+        let node = llt.supernode(s);
+        let l = node.val();
+        let (start, c, pattern) = (node.start(), l.ncols(), node.pattern());
+        let col = |j: usize| {
+            l.col(j)
+                .try_as_col_major()
+                .expect("column-major supernode")
+                .as_slice()
+        };
+        // Diagonal block: column-oriented lower-triangular solve.
+        for j in 0..c {
+            let cj = col(j);
+            let d = simd.splat_f64s(1.0 / cj[j]);
+            let (done, below) = x[(start + j) * V..(start + c) * V].split_at_mut(V);
+            for v in done.iter_mut() {
+                *v = simd.mul_f64s(*v, d);
+            }
+            for (xi, &lij) in below.chunks_exact_mut(V).zip(&cj[j + 1..c]) {
+                fnma(xi, lij, done);
+            }
+        }
+        if pattern.is_empty() {
+            continue;
+        }
+        let mut j0 = 0;
+        while j0 < c {
+            let len = column_block(V).min(c - j0);
+            macro_rules! block {
+                ($b:literal) => {{
+                    let xtop: [[S::f64s; V]; $b] = core::array::from_fn(|t| row(x, start + j0 + t));
+                    let cols: [&[f64]; $b] = core::array::from_fn(|t| &col(j0 + t)[c..]);
+                    forward_rows::<S, V, $b>(simd, x, &xtop, cols, pattern);
+                }};
+            }
+            match len {
+                1 => block!(1),
+                2 => block!(2),
+                3 => block!(3),
+                _ => block!(4),
+            }
+            j0 += len;
+        }
+    }
+    for s in (0..sn.n_supernodes()).rev() {
+        let node = llt.supernode(s);
+        let l = node.val();
+        let (start, c, pattern) = (node.start(), l.ncols(), node.pattern());
+        let col = |j: usize| {
+            l.col(j)
+                .try_as_col_major()
+                .expect("column-major supernode")
+                .as_slice()
+        };
+        if !pattern.is_empty() {
+            let mut j0 = 0;
+            while j0 < c {
+                let len = column_block(V).min(c - j0);
+                macro_rules! block {
+                    ($b:literal) => {{
+                        let mut acc: [[S::f64s; V]; $b] =
+                            core::array::from_fn(|t| row(x, start + j0 + t));
+                        let cols: [&[f64]; $b] = core::array::from_fn(|t| &col(j0 + t)[c..]);
+                        backward_rows::<S, V, $b>(simd, x, &mut acc, cols, pattern);
+                        for (t, a) in acc.iter().enumerate() {
+                            let r = (start + j0 + t) * V;
+                            x[r..r + V].copy_from_slice(a);
+                        }
+                    }};
+                }
+                match len {
+                    1 => block!(1),
+                    2 => block!(2),
+                    3 => block!(3),
+                    _ => block!(4),
+                }
+                j0 += len;
+            }
+        }
+        // Diagonal block: row-oriented upper-triangular solve with Lᵀ.
+        for j in (0..c).rev() {
+            let cj = col(j);
+            let (mine, after) = x[(start + j) * V..(start + c) * V].split_at_mut(V);
+            for (xi, &lij) in after.chunks_exact(V).zip(&cj[j + 1..c]) {
+                fnma(mine, lij, xi);
+            }
+            let d = simd.splat_f64s(1.0 / cj[j]);
+            for v in mine.iter_mut() {
+                *v = simd.mul_f64s(*v, d);
+            }
+        }
     }
 }
 
@@ -268,6 +552,77 @@ mod tests {
         chol.solve_in_place(b.as_mut(), Par::Seq);
         let err = (&b - &x_true).norm_max();
         assert!(err < 1e-10, "solve error {err}");
+    }
+
+    /// 5-point Laplacian of an nx × ny grid (supernodes of several sizes after AMD).
+    fn grid_laplacian(nx: usize, ny: usize) -> SparseMat {
+        let id = |i: usize, j: usize| i * ny + j;
+        let mut t = Vec::new();
+        for i in 0..nx {
+            for j in 0..ny {
+                t.push((id(i, j), id(i, j), 4.0));
+                if i + 1 < nx {
+                    t.push((id(i, j), id(i + 1, j), -1.0));
+                    t.push((id(i + 1, j), id(i, j), -1.0));
+                }
+                if j + 1 < ny {
+                    t.push((id(i, j), id(i, j + 1), -1.0));
+                    t.push((id(i, j + 1), id(i, j), -1.0));
+                }
+            }
+        }
+        sparse_from_triplets(nx * ny, nx * ny, &t)
+    }
+
+    #[test]
+    fn interleaved_solve_matches_the_supernodal_solve() {
+        let w = grid_laplacian(37, 23);
+        let n = w.nrows();
+        let mass: Vec<f64> = (0..n).map(|i| 0.5 + (i % 11) as f64 * 0.1).collect();
+        let k = shifted_matrix(&w, &mass, -0.3);
+        let pat = std::sync::Arc::new(SymbolicPattern::new(&k).unwrap());
+        let chol = SparseCholesky::new(pat.clone(), &k, Par::Seq).unwrap();
+        let (fwd, inv) = (pat.perm_fwd(), pat.perm_inv());
+        for i in 0..n {
+            assert_eq!(inv[fwd[i]], i);
+        }
+        let SymbolicCholeskyRaw::Supernodal(sn) = pat.symbolic.raw() else {
+            unreachable!()
+        };
+        let widest = sn
+            .supernode_begin()
+            .iter()
+            .zip(sn.supernode_end())
+            .map(|(b, e)| e - b)
+            .max()
+            .unwrap();
+        assert!(
+            widest >= 4,
+            "the test needs multi-column supernodes (widest {widest})"
+        );
+        for cols in 1..=SparseCholesky::max_interleaved() {
+            let b = faer::Mat::<f64>::from_fn(n, cols, |i, j| ((i * (j + 3)) as f64 * 0.11).cos());
+            let mut reference = b.clone();
+            chol.solve_in_place(reference.as_mut(), Par::Seq);
+            let width = SparseCholesky::interleaved_width(cols);
+            assert!(width >= cols);
+            // Padding columns hold garbage on purpose: they must not leak into the others.
+            let mut buf = vec![7.5; n * width];
+            for i in 0..n {
+                for c in 0..cols {
+                    buf[i * width + c] = b[(fwd[i], c)];
+                }
+            }
+            chol.solve_interleaved(&mut buf, width);
+            let mut err = 0.0f64;
+            for i in 0..n {
+                for c in 0..cols {
+                    let y = buf[inv[i] * width + c];
+                    err = err.max((y - reference[(i, c)]).abs() / reference[(i, c)].abs().max(1.0));
+                }
+            }
+            assert!(err < 1e-12, "{cols} columns: error {err}");
+        }
     }
 
     #[test]

@@ -163,7 +163,7 @@ fn block_cgs1(basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>) -> Mat<f64> {
 
 /// Upper-triangular Cholesky factor R (Rᵀ R = g) of a small SPD matrix, or None if a pivot is
 /// not positive.
-fn small_cholesky(g: MatRef<'_, f64>) -> Option<Mat<f64>> {
+pub(crate) fn small_cholesky(g: MatRef<'_, f64>) -> Option<Mat<f64>> {
     let b = g.nrows();
     let mut r = Mat::<f64>::zeros(b, b);
     for j in 0..b {
@@ -204,29 +204,45 @@ fn upper_inverse(r: MatRef<'_, f64>) -> Mat<f64> {
     x
 }
 
-/// Cholesky QR applied twice (BLAS-3): w = Q R in place. Returns None (leaving `w` untouched)
-/// when the block is too ill-conditioned for it (then the column-wise path is used).
-fn block_cholqr2(mut w: MatMut<'_, f64>) -> Option<Mat<f64>> {
-    let b = w.ncols();
-    let mut q = w.rb().to_owned();
-    let mut r_total = Mat::<f64>::identity(b, b);
-    for _pass in 0..2 {
-        let g = matmul_tn(q.as_ref(), q.as_ref());
-        let r = small_cholesky(g.as_ref())?;
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        for j in 0..b {
-            lo = lo.min(r[(j, j)]);
-            hi = hi.max(r[(j, j)]);
-        }
-        if lo <= 1e-5 * hi {
-            return None;
-        }
-        let rinv = upper_inverse(r.as_ref());
-        q = matmul(q.as_ref(), rinv.as_ref());
-        r_total = &r * &r_total;
+/// Upper-triangular factor of one Cholesky QR pass (from the Gram matrix of `q`), or None when
+/// the block is too ill-conditioned for it (a pivot not positive, or a diagonal ratio below
+/// 1e-5, i.e. cond(q) ≳ 1e5).
+fn cholqr_factor(q: MatRef<'_, f64>) -> Option<Mat<f64>> {
+    let g = matmul_tn(q, q);
+    let r = small_cholesky(g.as_ref())?;
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for j in 0..q.ncols() {
+        lo = lo.min(r[(j, j)]);
+        hi = hi.max(r[(j, j)]);
     }
-    w.copy_from(q.as_ref());
-    Some(r_total)
+    if lo <= 1e-5 * hi {
+        return None;
+    }
+    Some(r)
+}
+
+/// Cholesky QR applied twice (BLAS-3): `out` = Q with `w` = Q R, using `w` as scratch for the
+/// intermediate block. Returns None when the block is too ill-conditioned for it (then `w` is
+/// unchanged, `out` is garbage and the column-wise path must be used).
+fn block_cholqr2(mut w: MatMut<'_, f64>, mut out: MatMut<'_, f64>) -> Option<Mat<f64>> {
+    let r1 = cholqr_factor(w.rb())?;
+    matmul_nn(
+        out.rb_mut(),
+        Accum::Replace,
+        w.rb(),
+        upper_inverse(r1.as_ref()).as_ref(),
+        1.0,
+    );
+    let r2 = cholqr_factor(out.rb())?;
+    matmul_nn(
+        w.rb_mut(),
+        Accum::Replace,
+        out.rb(),
+        upper_inverse(r2.as_ref()).as_ref(),
+        1.0,
+    );
+    out.copy_from(w.rb());
+    Some(&r2 * &r1)
 }
 
 /// Orthonormalizes the columns of `w` in place after they were made orthogonal to `basis`;
@@ -363,6 +379,7 @@ pub fn block_krylov_schur(
     let mut wb = Mat::<f64>::zeros(n, b);
     let mut last_r = Mat::<f64>::zeros(b, b);
     let mut reseeded = false;
+    let mut x = Mat::<f64>::zeros(n, p);
     loop {
         // Expansion.
         let first = members;
@@ -438,10 +455,12 @@ pub fn block_krylov_schur(
             }
             let (basis, mut next) = v.as_mut().split_at_col_mut(total);
             let mut next = next.rb_mut().subcols_mut(0, b);
-            next.copy_from(wb.as_ref());
-            last_r = match block_cholqr2(next.rb_mut()) {
+            last_r = match block_cholqr2(wb.as_mut(), next.rb_mut()) {
                 Some(r) => r,
-                None => block_qr(basis.rb(), next, &ref_norms, &mut rng),
+                None => {
+                    next.copy_from(wb.as_ref());
+                    block_qr(basis.rb(), next, &ref_norms, &mut rng)
+                }
             };
             members += b;
             stats.time_orthogonalization += t1.elapsed().as_secs_f64();
@@ -468,7 +487,17 @@ pub fn block_krylov_schur(
         }
         stats.time_rayleigh_ritz += t2.elapsed().as_secs_f64();
         let t3 = Instant::now();
-        let x = matmul(v.as_ref().subcols(0, members), y.as_ref().subcols(0, p));
+        // Ritz vectors into a buffer kept across restarts (fresh pages are costly).
+        if x.ncols() != p {
+            x = Mat::<f64>::zeros(n, p);
+        }
+        matmul_nn(
+            x.as_mut(),
+            Accum::Replace,
+            v.as_ref().subcols(0, members),
+            y.as_ref().subcols(0, p),
+            1.0,
+        );
         stats.time_restart += t3.elapsed().as_secs_f64();
         let t4 = Instant::now();
         let ctl = monitor(&RitzSnapshot {
