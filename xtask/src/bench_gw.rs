@@ -16,23 +16,7 @@ use crate::pyenv::{median, run_script, workspace_root};
 const USAGE: &str = "usage: cargo xtask bench gw [--sizes 250,500,1000] [--iters I] [--reps R] [--pot-reps R] [--no-grad]";
 
 fn dist(p: &[[f64; 3]]) -> Mat<f64> {
-    let n = p.len();
-    let mut d = Mat::from_fn(n, n, |i, j| {
-        ((p[i][0] - p[j][0]).powi(2) + (p[i][1] - p[j][1]).powi(2) + (p[i][2] - p[j][2]).powi(2))
-            .sqrt()
-    });
-    let mut m = 0.0f64;
-    for j in 0..n {
-        for i in 0..n {
-            m = m.max(d[(i, j)]);
-        }
-    }
-    for j in 0..n {
-        for i in 0..n {
-            d[(i, j)] /= m;
-        }
-    }
-    d
+    noniso_gw::euclidean_distances(p).0
 }
 
 fn cloud(rng: &mut SmallRng, n: usize, flat: bool) -> Vec<[f64; 3]> {

@@ -660,6 +660,22 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
+/// A mesh path and its name in the labels file.
+type ShapeItem = (PathBuf, String);
+
+/// The 100 labelled TOSCA shapes: dataset, labels, (path, name) items.
+fn tosca_labelled() -> R<(Dataset, Vec<usize>, Vec<ShapeItem>)> {
+    let root = crate::data::data_root();
+    let ds = Dataset::read(&root, root.join("classification/tosca_labels.txt")).map_err(s)?;
+    let labels = ds.labels();
+    let items = ds
+        .shapes
+        .iter()
+        .map(|sh| (sh.path.clone(), sh.name.clone()))
+        .collect();
+    Ok((ds, labels, items))
+}
+
 /// Table 5.2's first row (metric learning vs the grid metric) at reduced size.
 fn table5_learning(args: &[&str]) -> R<()> {
     let epochs = parse_usize(args, "--epochs", 200)?;
@@ -669,14 +685,7 @@ fn table5_learning(args: &[&str]) -> R<()> {
     let siamese_splits = parse_usize(args, "--splits", 3)?;
     let points = siamese_points;
     let t0 = Instant::now();
-    let root = crate::data::data_root();
-    let ds = Dataset::read(&root, root.join("classification/tosca_labels.txt")).map_err(s)?;
-    let labels = ds.labels();
-    let items: Vec<(PathBuf, String)> = ds
-        .shapes
-        .iter()
-        .map(|sh| (sh.path.clone(), sh.name.clone()))
-        .collect();
+    let (ds, labels, items) = tosca_labelled()?;
     let mut o = GwcnnOptions::default();
     o.metric_learning = None;
     o.train.epochs = epochs;
@@ -803,14 +812,7 @@ fn table5(args: &[&str]) -> R<()> {
     let epochs = parse_usize(args, "--epochs", 200)?;
     let side = parse_usize(args, "--side", 32)?;
     let t0 = Instant::now();
-    let root = crate::data::data_root();
-    let ds = Dataset::read(&root, root.join("classification/tosca_labels.txt")).map_err(s)?;
-    let labels = ds.labels();
-    let items: Vec<(PathBuf, String)> = ds
-        .shapes
-        .iter()
-        .map(|sh| (sh.path.clone(), sh.name.clone()))
-        .collect();
+    let (ds, labels, items) = tosca_labelled()?;
     eprintln!(
         "table5: preparing {} TOSCA shapes ({points} points, GC/CF/WKS)",
         items.len()
@@ -831,22 +833,7 @@ fn table5(args: &[&str]) -> R<()> {
     let euc: Vec<PreparedShape> = geo
         .iter()
         .map(|g| {
-            let n = g.positions.len();
-            let mut d = Mat::from_fn(n, n, |i, j| {
-                let (a, b) = (g.positions[i], g.positions[j]);
-                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-            });
-            let mut m = 0.0f64;
-            for j in 0..n {
-                for i in 0..n {
-                    m = m.max(d[(i, j)]);
-                }
-            }
-            for j in 0..n {
-                for i in 0..n {
-                    d[(i, j)] /= m;
-                }
-            }
+            let d = noniso_gw::euclidean_distances(&g.positions).0;
             let mut e = g.clone();
             e.d = d;
             e.distance = DistanceKind::Euclidean;

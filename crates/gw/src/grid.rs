@@ -52,19 +52,7 @@ pub fn grid_metric(o: &GridOptions) -> (Mat<f64>, Vec<f64>) {
     let mut d = Mat::from_fn(n0, n0, |i, j| {
         ((p[i][0] - p[j][0]).powi(2) + (p[i][1] - p[j][1]).powi(2)).sqrt()
     });
-    let mut m = 0.0f64;
-    for j in 0..n0 {
-        for i in 0..n0 {
-            m = m.max(d[(i, j)]);
-        }
-    }
-    if m > 0.0 {
-        for j in 0..n0 {
-            for i in 0..n0 {
-                d[(i, j)] /= m;
-            }
-        }
-    }
+    crate::shapes::max_normalize(&mut d);
     (d, vec![1.0 / n0 as f64; n0])
 }
 

@@ -60,8 +60,8 @@ pub use gw::{
 };
 pub use layer::{LayerInput, LayerOptions, LayerOutput, MetricAlignmentLayer, WarmState};
 pub use shapes::{
-    SampledShape, SamplingOptions, knn_geodesic_distances, mesh_vertex_shape, point_cloud_shape,
-    sample_shape,
+    SampledShape, SamplingOptions, euclidean_distances, knn_geodesic_distances, max_normalize,
+    mesh_vertex_shape, point_cloud_shape, sample_shape,
 };
 pub use siamese::{
     SiameseHistory, SiameseOptions, hinge_loss, siamese_loss, train_siamese,

@@ -387,18 +387,34 @@ pub fn knn_geodesic_distances(p: &[[f64; 3]], k: usize) -> Result<(Mat<f64>, f64
     let adj = knn_graph(p, k);
     let rows: Vec<Vec<f64>> = (0..n).into_par_iter().map(|s| dijkstra(&adj, s)).collect();
     let mut d = Mat::from_fn(n, n, |i, j| 0.5 * (rows[i][j] + rows[j][i]));
+    let m = max_normalize(&mut d);
+    Ok((d, m))
+}
+
+/// Divides a distance matrix by its largest entry in place (§5.2.2: "normalize each distance
+/// matrix by its maximal value") and returns that maximum (an all-zero matrix is left as is).
+pub fn max_normalize(d: &mut Mat<f64>) -> f64 {
     let mut m = 0.0f64;
-    for j in 0..n {
-        for i in 0..n {
+    for j in 0..d.ncols() {
+        for i in 0..d.nrows() {
             m = m.max(d[(i, j)]);
         }
     }
     if m > 0.0 {
-        for j in 0..n {
-            for i in 0..n {
+        for j in 0..d.ncols() {
+            for i in 0..d.nrows() {
                 d[(i, j)] /= m;
             }
         }
     }
-    Ok((d, m))
+    m
+}
+
+/// Straight-line distances between points, max-normalized (the "Euclidean" alternative to
+/// graph geodesics in Table 5.3). Returns (D, max).
+pub fn euclidean_distances(p: &[[f64; 3]]) -> (Mat<f64>, f64) {
+    let n = p.len();
+    let mut d = Mat::from_fn(n, n, |i, j| d2(&p[i], &p[j]).sqrt());
+    let m = max_normalize(&mut d);
+    (d, m)
 }

@@ -323,3 +323,28 @@ fn first_wks_entry_is_symmetric_on_a_sphere_and_peaks_at_the_tips_of_an_ellipsoi
         assert!(f[(i, 2)] > 0.0);
     }
 }
+
+#[test]
+fn euclidean_distances_are_chords_and_max_normalized() {
+    // Half circle: the ends are the farthest pair (chord 2); the graph geodesic is the arc π.
+    let n = 41;
+    let p: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let t = std::f64::consts::PI * i as f64 / (n - 1) as f64;
+            [t.cos(), t.sin(), 0.0]
+        })
+        .collect();
+    let (de, me) = euclidean_distances(&p);
+    let (dg, mg) = knn_geodesic_distances(&p, 5).unwrap();
+    assert!((me - 2.0).abs() < 1e-12, "{me}");
+    assert!((mg - std::f64::consts::PI).abs() < 0.01, "{mg}");
+    assert_eq!(de[(0, n - 1)], 1.0);
+    // Quarter arc: chord √2 vs arc π/2, each divided by its own maximum.
+    let q = (n - 1) / 2;
+    assert!((de[(0, q)] * me - 2f64.sqrt()).abs() < 1e-12);
+    assert!((dg[(0, q)] * mg - std::f64::consts::FRAC_PI_2).abs() < 0.01);
+    // max_normalize leaves an all-zero matrix alone.
+    let mut z = Mat::<f64>::zeros(3, 3);
+    assert_eq!(max_normalize(&mut z), 0.0);
+    assert!(z[(1, 2)] == 0.0);
+}

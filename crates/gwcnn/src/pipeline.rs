@@ -92,28 +92,6 @@ impl PreparedShape {
     }
 }
 
-fn euclidean_normalized(p: &[[f64; 3]]) -> Mat<f64> {
-    let n = p.len();
-    let mut d = Mat::from_fn(n, n, |i, j| {
-        let (a, b) = (p[i], p[j]);
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    });
-    let mut m = 0.0f64;
-    for j in 0..n {
-        for i in 0..n {
-            m = m.max(d[(i, j)]);
-        }
-    }
-    if m > 0.0 {
-        for j in 0..n {
-            for i in 0..n {
-                d[(i, j)] /= m;
-            }
-        }
-    }
-    d
-}
-
 /// Loads and prepares one mesh.
 ///
 /// # Errors
@@ -129,7 +107,7 @@ pub fn prepare_shape(path: &Path, name: &str, o: &PrepOptions) -> Result<Prepare
     let features = shape_features_with(&mesh, &sampled, &o.features)?;
     let d = match o.distance {
         DistanceKind::Geodesic => sampled.d.clone(),
-        DistanceKind::Euclidean => euclidean_normalized(&sampled.positions),
+        DistanceKind::Euclidean => noniso_gw::euclidean_distances(&sampled.positions).0,
     };
     Ok(PreparedShape {
         name: name.to_string(),
