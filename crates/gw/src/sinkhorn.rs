@@ -126,8 +126,11 @@ pub struct SinkhornOptions {
     /// Default 50.
     pub absorb_log: f64,
     /// Over-relaxation ω ∈ [1, 2) of the scaling updates, v ← v^{1−ω} (1 ⊘ K(w⊙μ))^ω
-    /// (Thibault et al. 2017); ω = 1 is Alg. C.1 verbatim. Same fixed point, far fewer sweeps
-    /// for small α; halved automatically toward 1 whenever the violation grows. Default 1.6.
+    /// (Thibault et al. 2017); ω = 1 is Alg. C.1 verbatim. Same fixed point; reduced
+    /// automatically toward 1 whenever the violation grows. Default 1 (Alg. C.1): at the
+    /// thesis's α = 0.005 plain updates were faster in `cargo xtask bench gw` (n = 1000, I = 10:
+    /// 253 sweeps / 0.79 s against 354 sweeps / 1.03 s with ω = 1.6); values near 1.6 pay off
+    /// for much smaller α, where plain Sinkhorn converges slowly.
     pub overrelaxation: f64,
 }
 
@@ -147,7 +150,7 @@ impl Default for SinkhornOptions {
             max_iters: 20_000,
             tol: 1e-9,
             absorb_log: 50.0,
-            overrelaxation: 1.6,
+            overrelaxation: 1.0,
         }
     }
 }
