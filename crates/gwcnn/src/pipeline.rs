@@ -241,14 +241,26 @@ pub fn map_images(
     shapes: &[&PreparedShape],
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<Mat<f64>>> {
+    let inputs: Vec<LayerInput<'_>> = shapes.iter().map(|s| s.input()).collect();
+    map_inputs(layer, &inputs, progress)
+}
+
+/// [`map_images`] for layer inputs (e.g. standardized features over the shapes' own D, μ).
+///
+/// # Errors
+/// Layer errors.
+pub fn map_inputs(
+    layer: &MetricAlignmentLayer,
+    inputs: &[LayerInput<'_>],
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<Mat<f64>>> {
     let done = AtomicUsize::new(0);
-    shapes
+    inputs
         .par_iter()
-        .map(|s| {
-            let x = s.input();
-            let st = layer.initial_state(&x)?;
-            let out = layer.forward(&x, &st)?;
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, shapes.len());
+        .map(|x| {
+            let st = layer.initial_state(x)?;
+            let out = layer.forward(x, &st)?;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, inputs.len());
             Ok(out.images)
         })
         .collect()
@@ -406,12 +418,6 @@ fn mean_cross_class_distance(images: &[Mat<f64>], labels: &[usize]) -> f64 {
     if c > 0 { s / c as f64 } else { 1.0 }
 }
 
-fn standardized(shape: &PreparedShape, st: &Standardizer) -> PreparedShape {
-    let mut s = shape.clone();
-    st.apply(&mut s.features);
-    s
-}
-
 /// Trains GWCNN on prepared shapes (§5.3): standardize features on the training set, learn D0
 /// with the Siamese hinge loss (if enabled), map the training shapes to images, train the CNN.
 ///
@@ -443,11 +449,24 @@ pub fn train_gwcnn(
         });
     }
     let standardizer = Standardizer::fit(shapes)?;
-    let std_shapes: Vec<PreparedShape> = shapes
+    // Standardized features over the shapes' own D and μ (no copy of the n × n distances).
+    let std_features: Vec<Mat<f64>> = shapes
         .iter()
-        .map(|s| standardized(s, &standardizer))
+        .map(|s| {
+            let mut f = s.features.clone();
+            standardizer.apply(&mut f);
+            f
+        })
         .collect();
-    let std_refs: Vec<&PreparedShape> = std_shapes.iter().collect();
+    let inputs: Vec<LayerInput<'_>> = shapes
+        .iter()
+        .zip(&std_features)
+        .map(|(s, f)| LayerInput {
+            d: s.d.as_ref(),
+            mu: &s.mu,
+            features: f.as_ref(),
+        })
+        .collect();
     let mut layer = MetricAlignmentLayer::new(layer_options(o.grid, o.side));
     let mut report = TrainReport::default();
     let mut margin = None;
@@ -457,7 +476,7 @@ pub fn train_gwcnn(
             Some(m) => m,
             None => {
                 let prog = std::sync::Mutex::new(&mut *progress);
-                let imgs = map_images(&layer, &std_refs, &|d, n| {
+                let imgs = map_inputs(&layer, &inputs, &|d, n| {
                     if let Ok(mut p) = prog.lock() {
                         (*p)(Stage::Mapping(d, n));
                     }
@@ -471,7 +490,6 @@ pub fn train_gwcnn(
         so.learning_rate = ml.learning_rate;
         so.epochs = ml.epochs;
         so.seed = ml.seed;
-        let inputs: Vec<LayerInput<'_>> = std_shapes.iter().map(|s| s.input()).collect();
         let epochs = ml.epochs;
         let h = train_siamese_with_progress(&mut layer, &inputs, labels, &so, &mut |e, l| {
             progress(Stage::Siamese(e, epochs, l))
@@ -484,7 +502,7 @@ pub fn train_gwcnn(
     let t = std::time::Instant::now();
     let images = {
         let prog = std::sync::Mutex::new(&mut *progress);
-        map_images(&layer, &std_refs, &|d, n| {
+        map_inputs(&layer, &inputs, &|d, n| {
             if let Ok(mut p) = prog.lock() {
                 (*p)(Stage::Mapping(d, n));
             }
