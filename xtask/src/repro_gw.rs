@@ -832,12 +832,14 @@ fn table5(args: &[&str]) -> R<()> {
     // Same samples and features, Euclidean distances.
     let euc: Vec<PreparedShape> = geo
         .iter()
-        .map(|g| {
-            let d = noniso_gw::euclidean_distances(&g.positions).0;
-            let mut e = g.clone();
-            e.d = d;
-            e.distance = DistanceKind::Euclidean;
-            e
+        .map(|g| PreparedShape {
+            name: g.name.clone(),
+            d: noniso_gw::euclidean_distances(&g.positions).0,
+            mu: g.mu.clone(),
+            features: g.features.clone(),
+            positions: g.positions.clone(),
+            sampled: g.sampled.clone(),
+            distance: DistanceKind::Euclidean,
         })
         .collect();
     // Raw-feature images per (grid, distance): Γ does not depend on the features, and

@@ -75,7 +75,8 @@ pub struct PreparedShape {
     pub features: Mat<f64>,
     /// Sample positions (for visualizing maps).
     pub positions: Vec<[f64; 3]>,
-    /// The samples on the mesh.
+    /// The samples on the mesh (points, measure, `d_scale`); its `d` is left empty (0 × 0):
+    /// the distances live in [`PreparedShape::d`] only, so they are stored once.
     pub sampled: SampledShape,
     /// How `d` was computed.
     pub distance: DistanceKind,
@@ -103,10 +104,11 @@ pub fn prepare_shape(path: &Path, name: &str, o: &PrepOptions) -> Result<Prepare
         MeshOptions::default()
     };
     let (mesh, _) = read_mesh_with(path, &mopts)?;
-    let sampled = sample_shape(&mesh, &o.sampling)?;
+    let mut sampled = sample_shape(&mesh, &o.sampling)?;
     let features = shape_features_with(&mesh, &sampled, &o.features)?;
+    let geodesic = std::mem::replace(&mut sampled.d, Mat::new());
     let d = match o.distance {
-        DistanceKind::Geodesic => sampled.d.clone(),
+        DistanceKind::Geodesic => geodesic,
         DistanceKind::Euclidean => noniso_gw::euclidean_distances(&sampled.positions).0,
     };
     Ok(PreparedShape {
