@@ -24,9 +24,58 @@ def sinkhorn_only():
     print(json.dumps({"time": times, "iterations": int(log.get("niter", 0)), "marginal_error": marg}))
 
 
+def layer():
+    """The thesis's layer workload (mesh samples vs the 32x32 grid, I outer iterations from the
+    Rust side's default start), under three inner-Sinkhorn budgets of POT."""
+    import ot.gromov._bregman as gb
+
+    d, alpha, iters, tol = sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+    D0 = np.load(f"{d}/d0.npy")
+    D = np.load(f"{d}/d.npy")
+    mu0 = np.load(f"{d}/mu0.npy")
+    mu = np.load(f"{d}/mu.npy")
+    pi0 = np.load(f"{d}/pi0.npy")
+    ours = np.load(f"{d}/pi_ours.npy")
+    inner = gb.sinkhorn
+    count = {"n": 0}
+
+    def counting(*a, **k):
+        want_log = k.get("log", False)
+        k["log"] = True
+        T, lg = inner(*a, **k)
+        count["n"] += int(lg.get("niter", 0))
+        return (T, lg) if want_log else T
+
+    gb.sinkhorn = counting
+    variants = [
+        ("default budget (numItermax 1000)", dict(stopThr=tol), False),
+        ("converged (numItermax 1e6)", dict(numItermax=1_000_000, stopThr=tol), False),
+        ("warmstart=True, numItermax 1e6", dict(numItermax=1_000_000, stopThr=tol), True),
+    ]
+    out = []
+    for name, kw, warm in variants:
+        count["n"] = 0
+        t = time.perf_counter()
+        T, log = ot.gromov.entropic_gromov_wasserstein(
+            D0, D, mu0, mu, loss_fun="square_loss", epsilon=4.0 * alpha, symmetric=True,
+            G0=pi0, max_iter=iters, tol=0.0, solver="PGD", warmstart=warm, log=True, **kw)
+        el = time.perf_counter() - t
+        out.append({
+            "name": name,
+            "time": el,
+            "gw_dist": float(log["gw_dist"]),
+            "plan_l1_diff": float(np.abs(ours - T).sum()),
+            "marginal_error": float(np.abs(T.sum(1) - mu0).sum() + np.abs(T.sum(0) - mu).sum()),
+            "sinkhorn_iterations": count["n"],
+        })
+    print(json.dumps({"variants": out}))
+
+
 def main():
     if sys.argv[1] == "sinkhorn":
         return sinkhorn_only()
+    if sys.argv[1] == "layer":
+        return layer()
     d, alpha, iters, tol, reps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
     D0 = np.load(f"{d}/d0.npy")
     D = np.load(f"{d}/d.npy")

@@ -13,7 +13,7 @@ use rand::{Rng, SeedableRng};
 
 use crate::pyenv::{median, run_script, workspace_root};
 
-const USAGE: &str = "usage: cargo xtask bench gw [--sizes 250,500,1000] [--iters I] [--reps R] [--pot-reps R] [--no-grad]";
+const USAGE: &str = "usage: cargo xtask bench gw [--sizes 250,500,1000] [--iters I] [--reps R] [--pot-reps R] [--no-grad] [--mesh PATH | --no-layer] [--layer-alphas 0.005,0.002,0.001]";
 
 fn dist(p: &[[f64; 3]]) -> Mat<f64> {
     noniso_gw::euclidean_distances(p).0
@@ -49,6 +49,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut reps = 3usize;
     let mut pot_reps = 1usize;
     let mut grad = true;
+    let mut layer_mesh: Option<std::path::PathBuf> = Some(
+        crate::data::data_root()
+            .join("faust_5k")
+            .join("vtx_5k")
+            .join("tr_reg_000.off"),
+    );
+    let mut layer_alphas = vec![0.005, 0.002, 0.001];
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut val = || {
@@ -70,6 +77,18 @@ pub fn run(args: &[String]) -> Result<(), String> {
             "--reps" => reps = val()?.parse().map_err(|_| "bad --reps")?,
             "--pot-reps" => pot_reps = val()?.parse().map_err(|_| "bad --pot-reps")?,
             "--no-grad" => grad = false,
+            "--mesh" => layer_mesh = Some(val()?.into()),
+            "--no-layer" => layer_mesh = None,
+            "--layer-alphas" => {
+                layer_alphas = val()?
+                    .split(',')
+                    .map(|s| {
+                        s.trim()
+                            .parse::<f64>()
+                            .map_err(|_| format!("bad alpha {s:?}"))
+                    })
+                    .collect::<Result<_, _>>()?
+            }
             _ => return Err(format!("unknown argument {a:?}\n{USAGE}")),
         }
     }
@@ -199,8 +218,148 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "(ratio = POT / ours, medians; GW = sum (D0_ij - D_kl)^2 pi_ik pi_jl; plan L1 = |pi_ours - pi_POT|_1; \
          GEMMs = time of the 2(I+1) n^3 products alone, a floor for both codes)"
     );
+    if let Some(m) = &layer_mesh {
+        if m.exists() {
+            layer_workload(m, &layer_alphas, reps)?;
+        } else {
+            println!(
+                "layer workload skipped: {} not found (set NONISO_DATA or pass --mesh)",
+                m.display()
+            );
+        }
+    }
     if grad {
         gradient_cost(reps)?;
+    }
+    Ok(())
+}
+
+/// The thesis's own workload (§5.2.2): a real mesh sampled to n = 1000 points (5-NN graph
+/// geodesics, max-normalized) mapped onto the 32 × 32 distorted grid (n0 = 1024), I = 50 outer
+/// iterations from the default start Γ⁰ (the same Γ⁰ is given to POT as G0; POT's own default,
+/// the product coupling, is a fixed point), for each α in `alphas`. Ours runs three ways (the
+/// defaults; all products in f64; f64 with plain ω = 1 Sinkhorn, the configuration before the
+/// adaptive over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
+/// budget large enough to converge every projection, and with `warmstart = True`. Every row
+/// reports the objective and the plan's L1 distance to our default run.
+fn layer_workload(mesh_path: &std::path::Path, alphas: &[f64], reps: usize) -> Result<(), String> {
+    let mesh = noniso_mesh::io::read_mesh(mesh_path).map_err(|e| e.to_string())?;
+    let mut so = noniso_gw::SamplingOptions::default();
+    so.n = 1000;
+    let s = noniso_gw::sample_shape(&mesh, &so).map_err(|e| e.to_string())?;
+    let (d0, mu0) = noniso_gw::grid_metric(&noniso_gw::GridOptions::default());
+    let p = GwProblem::new(d0.as_ref(), s.d.as_ref(), &mu0, &s.mu).map_err(|e| e.to_string())?;
+    let iters = 50;
+    let (n0, n) = (d0.nrows(), s.d.nrows());
+    println!(
+        "layer workload (§5.2.2): {} sampled to n = {n}, 32x32 distorted grid n0 = {n0}, I = {iters} from the default start, Sinkhorn tol {:e}",
+        mesh_path.display(),
+        SinkhornOptions::default().tol
+    );
+    println!(
+        "  {:>6} {:<40} {:>9} {:>8} {:>14} {:>10} {:>10} {:>9}",
+        "alpha", "solver", "time [s]", "POT/ours", "GW objective", "rel diff", "plan L1", "sweeps"
+    );
+    for &alpha in alphas {
+        let o = GwOptions::with(alpha, iters);
+        let mut o64 = o.clone();
+        o64.mixed_precision = false;
+        let mut o_plain = o64.clone();
+        o_plain.sinkhorn.adaptive = false;
+        let mut runs: Vec<(&str, f64, noniso_gw::GwResult)> = Vec::new();
+        for (name, opts) in [
+            ("noniso (defaults)", &o),
+            ("noniso, all products f64", &o64),
+            ("noniso, f64, plain Sinkhorn (omega = 1)", &o_plain),
+        ] {
+            let mut times = Vec::new();
+            let mut res = None;
+            for _ in 0..reps.max(1) {
+                let t = Instant::now();
+                let r = entropic_gw(&p, None, opts).map_err(|e| e.to_string())?;
+                times.push(t.elapsed().as_secs_f64());
+                res = Some(r);
+            }
+            runs.push((name, median(&times), res.expect("at least one repetition")));
+        }
+        let mut o0 = o.clone();
+        o0.iterations = 0;
+        let init = entropic_gw(&p, None, &o0).map_err(|e| e.to_string())?;
+        let dir = workspace_root()
+            .join("target")
+            .join("bench-gw")
+            .join("layer");
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        save(&dir, "d0.npy", &d0)?;
+        save(&dir, "d.npy", &s.d)?;
+        write_npy(dir.join("mu0.npy"), &[n0], &mu0).map_err(|e| e.to_string())?;
+        write_npy(dir.join("mu.npy"), &[n], &s.mu).map_err(|e| e.to_string())?;
+        save(&dir, "pi0.npy", &init.coupling(&mu0, &s.mu))?;
+        let ours = runs[0].2.coupling(&mu0, &s.mu);
+        save(&dir, "pi_ours.npy", &ours)?;
+        let out = run_script(
+            "bench_gw.py",
+            &[
+                "layer".into(),
+                dir.display().to_string(),
+                alpha.to_string(),
+                iters.to_string(),
+                o.sinkhorn.tol.to_string(),
+            ],
+        )?;
+        let js: serde_json::Value =
+            serde_json::from_str(out.trim()).map_err(|e| format!("bad POT output {out:?}: {e}"))?;
+        let variants = js["variants"]
+            .as_array()
+            .ok_or("POT output lacks variants")?;
+        // The fastest POT configuration is the baseline of the ratio column.
+        let pot_best = variants
+            .iter()
+            .filter_map(|v| v["time"].as_f64())
+            .fold(f64::INFINITY, f64::min);
+        let (ours_t, ours_gw) = (runs[0].1, runs[0].2.gw_loss);
+        for (name, t, r) in &runs {
+            let pr = r.coupling(&mu0, &s.mu);
+            let mut l1 = 0.0;
+            for k in 0..n {
+                for i in 0..n0 {
+                    l1 += (pr[(i, k)] - ours[(i, k)]).abs();
+                }
+            }
+            println!(
+                "  {:>6} {:<40} {:>9.3} {:>7.1}x {:>14.9} {:>10.2e} {:>10.2e} {:>9}",
+                alpha,
+                name,
+                t,
+                pot_best / t,
+                r.gw_loss,
+                (r.gw_loss - ours_gw).abs() / ours_gw.abs(),
+                l1,
+                r.info.sinkhorn_iterations
+            );
+        }
+        for v in variants {
+            let t = v["time"].as_f64().unwrap_or(f64::NAN);
+            let gw = v["gw_dist"].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "  {:>6} {:<40} {:>9.3} {:>7.1}x {:>14.9} {:>10.2e} {:>10.2e} {:>9}",
+                alpha,
+                format!("POT {}", v["name"].as_str().unwrap_or("?")),
+                t,
+                pot_best / t,
+                gw,
+                (gw - ours_gw).abs() / ours_gw.abs(),
+                v["plan_l1_diff"].as_f64().unwrap_or(f64::NAN),
+                v["sinkhorn_iterations"]
+                    .as_u64()
+                    .map_or("?".to_string(), |x| x.to_string())
+            );
+        }
+        println!(
+            "  {:>6} speed-up of the defaults over the fastest POT configuration: {:.1}x",
+            alpha,
+            pot_best / ours_t
+        );
     }
     Ok(())
 }

@@ -35,6 +35,14 @@ pub struct Args {
     /// Outer iterations I.
     #[arg(long, default_value_t = 50)]
     pub iterations: usize,
+    /// Run every product of the cost update in f64 (default: f64 X refreshed every 10
+    /// iterations, f32 increments in between; plans agree to ~1e-9 in L1).
+    #[arg(long)]
+    pub exact_f64: bool,
+    /// Fixed Sinkhorn over-relaxation ω in [1, 2) instead of the adaptive one (1 = Alg. C.1
+    /// verbatim).
+    #[arg(long)]
+    pub omega: Option<f64>,
     /// Output plan (.npy, n0 × n).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -69,6 +77,11 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let mut go = GwOptions::default();
     go.alpha = a.alpha;
     go.iterations = a.iterations;
+    go.mixed_precision = !a.exact_f64;
+    if let Some(w) = a.omega {
+        go.sinkhorn.overrelaxation = w;
+        go.sinkhorn.adaptive = false;
+    }
     let p = GwProblem::new(d0.as_ref(), s.d.as_ref(), &mu0, &s.mu)?;
     let t = Instant::now();
     let r = entropic_gw(&p, None, &go)?;
@@ -85,6 +98,8 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         "iterations": r.info.iterations,
         "sinkhorn_iterations": r.info.sinkhorn_iterations,
         "converged": r.info.all_projections_converged,
+        "precision": if a.exact_f64 { "f64" } else { "mixed (f64 refresh every 10, f32 increments)" },
+        "sinkhorn_overrelaxation": r.info.history.last().map(|h| h.sinkhorn.overrelaxation),
         "plan_shape": [r.gamma.nrows(), r.gamma.ncols()],
         "output": a.output.display().to_string(),
         "timings": {"setup_s": t_setup, "gw_s": t_gw, "total_s": t0.elapsed().as_secs_f64()},

@@ -115,3 +115,64 @@ pub(crate) fn gemm(dst: &mut ColMat, a: MatRef<'_, f64>, b: MatRef<'_, f64>, alp
         faer::get_global_parallelism(),
     );
 }
+
+/// X += D0m · (Γ_new − Γ_old) · Dm with the two products in f32 (the increment form of the GW
+/// cost update, see [`crate::GwOptions::mixed_precision`]): the f32 rounding error is relative to
+/// the increment, not to X.
+#[derive(Debug)]
+pub(crate) struct MixedProduct {
+    n0: usize,
+    n: usize,
+    d0m: Vec<f32>,
+    dm: Vec<f32>,
+    delta: Vec<f32>,
+    tmp: Vec<f32>,
+    out: Vec<f32>,
+}
+
+impl MixedProduct {
+    /// `d0m` is `n0 × n0`, `dm` is `n × n`.
+    pub fn new(d0m: &ColMat, dm: &ColMat) -> Self {
+        let (n0, n) = (d0m.nrows(), dm.nrows());
+        let cast = |a: &ColMat| a.data().par_iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        Self {
+            n0,
+            n,
+            d0m: cast(d0m),
+            dm: cast(dm),
+            delta: vec![0.0; n0 * n],
+            tmp: vec![0.0; n0 * n],
+            out: vec![0.0; n0 * n],
+        }
+    }
+
+    /// `x += d0m · (new − old) · dm`.
+    pub fn add_increment(&mut self, x: &mut ColMat, new: &ColMat, old: &ColMat) {
+        let (n0, n) = (self.n0, self.n);
+        self.delta
+            .par_iter_mut()
+            .zip(new.data().par_iter().zip(old.data().par_iter()))
+            .for_each(|(d, (a, b))| *d = (a - b) as f32);
+        let par = faer::get_global_parallelism();
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(&mut self.tmp, n0, n),
+            faer::Accum::Replace,
+            MatRef::from_column_major_slice(&self.d0m, n0, n0),
+            MatRef::from_column_major_slice(&self.delta, n0, n),
+            1.0f32,
+            par,
+        );
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(&mut self.out, n0, n),
+            faer::Accum::Replace,
+            MatRef::from_column_major_slice(&self.tmp, n0, n),
+            MatRef::from_column_major_slice(&self.dm, n, n),
+            1.0f32,
+            par,
+        );
+        x.data_mut()
+            .par_iter_mut()
+            .zip(self.out.par_iter())
+            .for_each(|(x, o)| *x += f64::from(*o));
+    }
+}

@@ -20,11 +20,11 @@ use std::time::Instant;
 use faer::{Mat, MatRef};
 use rayon::prelude::*;
 
-use crate::dense::{ColMat, gemm};
+use crate::dense::{ColMat, MixedProduct, gemm};
 use crate::error::{GwError, Result};
 use crate::sinkhorn::{
     SinkhornInfo, SinkhornOptions, SinkhornWorkspace, check_finite, check_masses, check_opts,
-    project_in_place,
+    exp_flush, project_in_place,
 };
 
 /// Options of the entropic GW iteration (Alg. C.1).
@@ -46,6 +46,19 @@ pub struct GwOptions {
     pub sinkhorn: SinkhornOptions,
     /// Warm-start each projection from the previous iteration's potentials. Default true.
     pub warm_potentials: bool,
+    /// Update X = D0\[μ0\]Γ\[μ\]Dᵀ by its increment X ← X + D0\[μ0\](Γ^i − Γ^{i−1})\[μ\]Dᵀ
+    /// with the two products in f32 (about 2.3× the f64 GEMM rate here), recomputing X exactly
+    /// in f64 every [`Self::refresh_every`] iterations and at the last one. The f32 rounding
+    /// is relative to the increment, which shrinks as the iteration settles, so the result
+    /// stays close to the all-f64 one: on the thesis's layer workload (n = 1000, 32 × 32 grid,
+    /// α = 0.005, I = 50) the plans differ by 9.3e-10 in L1 and the objectives by 5.7e-11
+    /// relative, below the Sinkhorn tolerance, for 1.9 s instead of 2.9 s
+    /// (`cargo xtask bench gw`, docs/benchmarks.md). Default true; false runs every product
+    /// in f64.
+    pub mixed_precision: bool,
+    /// With [`Self::mixed_precision`]: iterations between exact f64 recomputations of X.
+    /// Default 10.
+    pub refresh_every: usize,
 }
 
 impl Default for GwOptions {
@@ -57,6 +70,8 @@ impl Default for GwOptions {
             tol: 0.0,
             sinkhorn: SinkhornOptions::default(),
             warm_potentials: true,
+            mixed_precision: true,
+            refresh_every: 10,
         }
     }
 }
@@ -232,6 +247,13 @@ fn check_gw_opts(o: &GwOptions) -> Result<()> {
             reason: "must be >= 0",
         });
     }
+    if o.mixed_precision && o.refresh_every == 0 {
+        return Err(GwError::Parameter {
+            name: "refresh_every (mixed precision)",
+            value: 0.0,
+            reason: "must be >= 1",
+        });
+    }
     check_opts(&o.sinkhorn)
 }
 
@@ -359,7 +381,8 @@ fn run(
             .data_mut()
             .par_iter_mut()
             .zip(log_gamma.data().par_iter())
-            .for_each(|(x, l)| *x = l.exp());
+            // Flush entries below e^-700 (subnormal Γ⁰ entries would slow every product).
+            .for_each(|(x, l)| *x = exp_flush(*l));
     }
     let mut prev = ColMat::zeros(n0, n);
     let mut tapes: Vec<ColMat> = Vec::new();
@@ -373,8 +396,9 @@ fn run(
     // X = D0 [μ0] Γ [μ] Dᵀ for the current Γ (in ws.kt).
     gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
     gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
+    let mut mixed = o.mixed_precision.then(|| MixedProduct::new(&d0m, &dm));
     let c = o.eta / o.alpha;
-    for _ in 0..o.iterations {
+    for it in 1..=o.iterations {
         // Z = (η/α) X + (1 − η) ln Γ^{i−1}.
         {
             let lg = log_gamma.data();
@@ -404,9 +428,16 @@ fn run(
         if tape {
             tapes.push(log_gamma.clone());
         }
-        gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
-        gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
-        if o.tol > 0.0 && change < o.tol {
+        let stop = o.tol > 0.0 && change < o.tol;
+        let exact = stop || it == o.iterations || it % o.refresh_every.max(1) == 0;
+        match mixed.as_mut() {
+            Some(m) if !exact => m.add_increment(&mut x, &ws.kt, &prev),
+            _ => {
+                gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
+                gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
+            }
+        }
+        if stop {
             info.stopped_early = true;
             break;
         }

@@ -127,11 +127,19 @@ pub struct SinkhornOptions {
     pub absorb_log: f64,
     /// Over-relaxation ω ∈ [1, 2) of the scaling updates, v ← v^{1−ω} (1 ⊘ K(w⊙μ))^ω
     /// (Thibault et al. 2017); ω = 1 is Alg. C.1 verbatim. Same fixed point; reduced
-    /// automatically toward 1 whenever the violation grows. Default 1 (Alg. C.1): at the
-    /// thesis's α = 0.005 plain updates were faster in `cargo xtask bench gw` (n = 1000, I = 10:
-    /// 253 sweeps / 0.79 s against 354 sweeps / 1.03 s with ω = 1.6); values near 1.6 pay off
-    /// for much smaller α, where plain Sinkhorn converges slowly.
+    /// automatically toward 1 whenever the violation grows. With [`Self::adaptive`] this is
+    /// only the starting value. Default 1 (Alg. C.1).
     pub overrelaxation: f64,
+    /// Adapt ω to the observed convergence rate. The two alternating scaling updates are a
+    /// 2-cyclic block Gauss–Seidel iteration (in the log domain, near the fixed point), so
+    /// Young's SOR theory applies: a rate λ observed at ω gives the Jacobi radius
+    /// β² = (λ + ω − 1)² / (λ ω²) and the optimal ω* = 2 / (1 + √(1 − β²)). The estimate is
+    /// refreshed every few sweeps, and inside [`crate::entropic_gw`] it carries over from one
+    /// projection to the next. Same fixed point as ω = 1 (only the path changes). Default true:
+    /// on the thesis's layer workload (FAUST mesh, n = 1000, 32 × 32 grid, α = 0.005, I = 50)
+    /// it cut the sweeps from 2726 to about 1200; at α = 0.001 from 14 619 to about 3500
+    /// (`cargo xtask bench gw`, docs/benchmarks.md).
+    pub adaptive: bool,
 }
 
 impl SinkhornOptions {
@@ -151,6 +159,7 @@ impl Default for SinkhornOptions {
             tol: 1e-9,
             absorb_log: 50.0,
             overrelaxation: 1.0,
+            adaptive: true,
         }
     }
 }
@@ -166,6 +175,9 @@ pub struct SinkhornInfo {
     pub converged: bool,
     /// How many times scalings were absorbed into the log-potentials (kernel rebuilds).
     pub absorptions: usize,
+    /// The over-relaxation ω in use at the end (the adapted value with
+    /// [`SinkhornOptions::adaptive`]).
+    pub overrelaxation: f64,
 }
 
 /// Output of [`sinkhorn_projection`].
@@ -315,6 +327,8 @@ pub(crate) struct SinkhornWorkspace {
     partial: Vec<f64>,
     partial2: Vec<f64>,
     colerr: Vec<f64>,
+    /// Adapted ω of the previous projection (carried over by the GW iteration).
+    pub omega: Option<f64>,
 }
 
 impl SinkhornWorkspace {
@@ -329,6 +343,7 @@ impl SinkhornWorkspace {
             partial: vec![0.0; nch * n0],
             partial2: vec![0.0; nch * n0],
             colerr: vec![0.0; nch],
+            omega: None,
         }
     }
 }
@@ -562,8 +577,12 @@ pub(crate) fn project_in_place(
     rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
     info.iterations = 1;
     info.absorptions = 1;
-    let mut omega = opts.overrelaxation;
+    let mut omega = match ws.omega {
+        Some(w) if opts.adaptive => w,
+        _ => opts.overrelaxation,
+    };
     let mut prev_err = f64::INFINITY;
+    let mut rate = RateEstimator::default();
     // The in-sweep estimate mixes the column violation before and the row violation after the
     // w-update; when it passes, Γ is materialized and both marginals are measured exactly, and
     // the sweeps resume if that exact violation is still above tol.
@@ -580,6 +599,11 @@ pub(crate) fn project_in_place(
                         if omega < 1.05 {
                             omega = 1.0;
                         }
+                        rate.reset();
+                    } else if opts.adaptive {
+                        if let Some(w) = rate.push(err, omega) {
+                            omega = w;
+                        }
                     }
                     prev_err = err;
                     let out = |x: &f64| *x < lo || *x > hi;
@@ -588,6 +612,7 @@ pub(crate) fn project_in_place(
                         rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
                         info.absorptions += 1;
                         info.iterations += 1;
+                        rate.reset();
                     }
                 }
                 None => {
@@ -595,6 +620,7 @@ pub(crate) fn project_in_place(
                     rebuild(z, &ln_mu0, &ln_mu, f, g, ws);
                     info.absorptions += 1;
                     info.iterations += 1;
+                    rate.reset();
                 }
             }
         }
@@ -608,11 +634,72 @@ pub(crate) fn project_in_place(
             break;
         }
     }
+    info.overrelaxation = omega;
+    if opts.adaptive {
+        ws.omega = Some(omega);
+    }
     // Gauge (C.4): 1ᵀv = 1ᵀw.
     let c = 0.5 * (logsumexp(f) - logsumexp(g));
     f.iter_mut().for_each(|x| *x -= c);
     g.iter_mut().for_each(|x| *x += c);
     info
+}
+
+/// Observed linear rate of the marginal violation and Young's optimal ω from it.
+#[derive(Debug, Default)]
+struct RateEstimator {
+    /// Violations since the last change of ω (or reset).
+    errs: Vec<f64>,
+}
+
+impl RateEstimator {
+    /// Sweeps at one ω before the rate is read off (the first ones after a change are
+    /// transient).
+    const WINDOW: usize = 6;
+    /// Largest ω proposed.
+    const MAX_OMEGA: f64 = 1.95;
+
+    fn reset(&mut self) {
+        self.errs.clear();
+    }
+
+    /// Records the violation of a sweep run at `omega`; returns a new ω when the rate over the
+    /// last sweeps calls for one.
+    fn push(&mut self, err: f64, omega: f64) -> Option<f64> {
+        self.errs.push(err);
+        let m = self.errs.len();
+        if m < Self::WINDOW {
+            return None;
+        }
+        // Geometric-mean rate over the second half of the window.
+        let h = Self::WINDOW / 2;
+        let (a, b) = (self.errs[m - 1 - h], self.errs[m - 1]);
+        self.errs.clear();
+        if !(a > 0.0 && b > 0.0) {
+            return None;
+        }
+        let lambda = (b / a).powf(1.0 / h as f64);
+        let w = young_omega(lambda, omega)?;
+        ((w - omega).abs() > 0.02).then_some(w)
+    }
+}
+
+/// Young's relation for 2-cyclic (consistently ordered) iterations: SOR with parameter ω has
+/// rate λ with (λ + ω − 1)² = λ ω² β², where β is the Jacobi spectral radius (β² = the plain
+/// Gauss–Seidel rate); the optimal ω is 2 / (1 + √(1 − β²)). At or past the optimum the rate
+/// is ω − 1 whatever β is; ω is then lowered by 10 % of ω − 1 to probe where the optimum is
+/// (a carried-over ω may be too large for the next kernel). Returns `None` when λ ≥ 1 (not in
+/// the linear regime).
+pub(crate) fn young_omega(lambda: f64, omega: f64) -> Option<f64> {
+    if !(lambda > 0.0 && lambda < 1.0) {
+        return None;
+    }
+    if lambda <= (omega - 1.0) * 1.05 {
+        return Some(1.0 + 0.9 * (omega - 1.0));
+    }
+    let beta2 = ((lambda + omega - 1.0).powi(2) / (lambda * omega * omega)).min(0.9999);
+    let w = 2.0 / (1.0 + (1.0 - beta2).sqrt());
+    Some(w.clamp(1.0, RateEstimator::MAX_OMEGA))
 }
 
 fn absorb(f: &mut [f64], g: &mut [f64], ws: &mut SinkhornWorkspace) {
@@ -782,5 +869,63 @@ mod tests {
             worst = worst.max((a - b).abs());
         }
         assert!(worst < 1e-15, "worst error {worst}");
+    }
+}
+
+#[cfg(test)]
+mod young_tests {
+    use super::young_omega;
+
+    /// SOR on the 2-cyclic system [I −B; −Bᵀ I] x = b (x = (p, q), p ← Bq + b₁, q ← Bᵀp + b₂):
+    /// returns the observed rate of ‖x_k − x*‖ over the last sweeps.
+    fn sor_rate(b: &[[f64; 3]; 3], omega: f64, sweeps: usize) -> f64 {
+        let (mut p, mut q) = ([1.0, -0.5, 0.25], [0.3, 0.7, -0.2]);
+        // b = 0, so x* = 0 and the error is x itself.
+        let norm =
+            |p: &[f64; 3], q: &[f64; 3]| p.iter().chain(q).map(|v| v * v).sum::<f64>().sqrt();
+        let mut hist = Vec::new();
+        for _ in 0..sweeps {
+            for i in 0..3 {
+                let gs: f64 = (0..3).map(|k| b[i][k] * q[k]).sum();
+                p[i] = (1.0 - omega) * p[i] + omega * gs;
+            }
+            for k in 0..3 {
+                let gs: f64 = (0..3).map(|i| b[i][k] * p[i]).sum();
+                q[k] = (1.0 - omega) * q[k] + omega * gs;
+            }
+            hist.push(norm(&p, &q));
+        }
+        let m = hist.len();
+        (hist[m - 1] / hist[m - 11]).powf(0.1)
+    }
+
+    #[test]
+    fn young_relation_recovers_the_optimal_omega_of_a_two_cyclic_system() {
+        // B symmetric with eigenvalues 0.95, 0.5, 0.1 (Jacobi radius β = 0.95).
+        let c = std::f64::consts::FRAC_1_SQRT_2;
+        let v = [[c, c, 0.0], [c, -c, 0.0], [0.0, 0.0, 1.0]];
+        let lam = [0.95, 0.5, 0.1];
+        let mut b = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                b[i][j] = (0..3).map(|k| v[i][k] * lam[k] * v[j][k]).sum();
+            }
+        }
+        let exact = 2.0 / (1.0 + (1.0f64 - 0.95 * 0.95).sqrt());
+        // From the plain (ω = 1) rate and from an under-relaxed ω = 1.3 rate.
+        for w0 in [1.0, 1.3] {
+            let rate = sor_rate(&b, w0, 200);
+            let w = young_omega(rate, w0).expect("linear regime");
+            assert!((w - exact).abs() < 2e-3, "from omega {w0}: {w} vs {exact}");
+        }
+        // The proposed ω beats its neighbours and plain Gauss-Seidel by far.
+        let r_opt = sor_rate(&b, exact, 200);
+        assert!(r_opt < sor_rate(&b, exact - 0.1, 200));
+        assert!(r_opt < sor_rate(&b, (exact + 0.1).min(1.99), 200));
+        assert!(r_opt < 0.6 * sor_rate(&b, 1.0, 200));
+        // Past the optimum the rate is ω − 1 and ω is lowered; λ ≥ 1 gives nothing.
+        let past = young_omega(0.9 - 1e-9, 1.9).unwrap();
+        assert!(past < 1.9 && past > 1.8);
+        assert!(young_omega(1.2, 1.0).is_none());
     }
 }

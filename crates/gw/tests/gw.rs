@@ -109,6 +109,9 @@ impl Fd {
         let mut opts = GwOptions::with(alpha, iters);
         opts.eta = eta;
         opts.sinkhorn = SinkhornOptions::with_tol(1e-14);
+        // Finite differences of the f32-increment forward would measure f32 rounding, not the
+        // derivative: check the gradient of the exact map.
+        opts.mixed_precision = false;
         Self {
             d0,
             d,
@@ -268,4 +271,43 @@ fn results_do_not_depend_on_the_thread_count() {
     let one = pool.install(|| entropic_gw(&p, None, &o).unwrap());
     assert_eq!(many.gw_loss.to_bits(), one.gw_loss.to_bits());
     assert!(many.gamma == one.gamma);
+}
+
+#[test]
+fn mixed_precision_matches_the_all_f64_iteration() {
+    let mut r = rng(21);
+    let (n0, n) = (150, 130);
+    let d0 = dist(&points(&mut r, n0, 2));
+    let d = dist(&points(&mut r, n, 3));
+    let (mu0, mu) = (random_measure(&mut r, n0), random_measure(&mut r, n));
+    let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
+    let mut exact = GwOptions::with(5e-3, 30);
+    exact.mixed_precision = false;
+    let mut mixed = exact.clone();
+    mixed.mixed_precision = true;
+    let a = entropic_gw(&p, None, &exact).unwrap();
+    let b = entropic_gw(&p, None, &mixed).unwrap();
+    let (pa, pb) = (a.coupling(&mu0, &mu), b.coupling(&mu0, &mu));
+    let mut l1 = 0.0;
+    for k in 0..n {
+        for i in 0..n0 {
+            l1 += (pa[(i, k)] - pb[(i, k)]).abs();
+        }
+    }
+    // f32 rounding is present (the increments really are f32 products) ...
+    assert!(l1 > 0.0);
+    // ... but relative to the increments only. Products in f32 from scratch would perturb
+    // ln K = X/α by about u_f32·X/α ≈ 1e-7 · 0.2 / 5e-3 = 4e-6, i.e. the plan by ~1e-6 in L1;
+    // a wrong increment (sign, missing term) by O(1).
+    assert!(l1 < 1e-7, "plan L1 difference {l1}");
+    assert!((a.gw_loss - b.gw_loss).abs() < 1e-8 * a.gw_loss);
+    // A refresh every iteration is the all-f64 iteration, bit for bit.
+    let mut every = mixed.clone();
+    every.refresh_every = 1;
+    let c = entropic_gw(&p, None, &every).unwrap();
+    assert_eq!(c.gamma, a.gamma);
+    // Refresh 0 is refused.
+    let mut bad = mixed.clone();
+    bad.refresh_every = 0;
+    assert!(entropic_gw(&p, None, &bad).is_err());
 }

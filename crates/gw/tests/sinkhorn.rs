@@ -160,3 +160,41 @@ fn bad_inputs_are_typed_errors() {
     let e = sinkhorn_projection(zn.as_ref(), &uniform(3), &uniform(4), None, &opts).unwrap_err();
     assert!(e.to_string().contains("(1, 2)"), "{e}");
 }
+
+#[test]
+fn adaptive_overrelaxation_reaches_the_same_projection_in_fewer_sweeps() {
+    // A slowly mixing kernel: a GW-like log-kernel at small α.
+    let mut r = rng(11);
+    let (n0, n) = (60, 70);
+    let a = points(&mut r, n0, 2);
+    let b = points(&mut r, n, 2);
+    let alpha = 2e-3;
+    let z = Mat::from_fn(n0, n, |i, k| {
+        let d2: f64 = (0..2).map(|c| (a[i][c] - b[k][c]).powi(2)).sum();
+        -d2 / alpha
+    });
+    let (mu0, mu) = (random_measure(&mut r, n0), random_measure(&mut r, n));
+    let mut plain = SinkhornOptions::with_tol(1e-11);
+    plain.adaptive = false;
+    plain.max_iters = 200_000;
+    let mut adaptive = plain.clone();
+    adaptive.adaptive = true;
+    let rp = sinkhorn_projection(z.as_ref(), &mu0, &mu, None, &plain).unwrap();
+    let ra = sinkhorn_projection(z.as_ref(), &mu0, &mu, None, &adaptive).unwrap();
+    assert!(rp.info.converged && ra.info.converged);
+    assert_eq!(rp.info.overrelaxation, 1.0);
+    assert!(ra.info.overrelaxation > 1.2, "{:?}", ra.info);
+    assert!(
+        (ra.info.iterations as f64) < 0.5 * rp.info.iterations as f64,
+        "adaptive {} vs plain {} sweeps",
+        ra.info.iterations,
+        rp.info.iterations
+    );
+    let mut l1 = 0.0;
+    for k in 0..n {
+        for i in 0..n0 {
+            l1 += mu0[i] * mu[k] * (ra.gamma[(i, k)] - rp.gamma[(i, k)]).abs();
+        }
+    }
+    assert!(l1 < 1e-9, "plans differ by {l1}");
+}
