@@ -35,8 +35,8 @@ pub struct Args {
     /// Outer iterations I.
     #[arg(long, default_value_t = 50)]
     pub iterations: usize,
-    /// Run every product of the cost update in f64 (default: f64 X refreshed every 10
-    /// iterations, f32 increments in between; plans agree to ~1e-9 in L1).
+    /// Run every product of the cost update in f64 (default: f32 increments between exact f64
+    /// recomputations; plans agree with the all-f64 run to ~6e-10 in L1).
     #[arg(long)]
     pub exact_f64: bool,
     /// Fixed Sinkhorn over-relaxation ω in [1, 2) instead of the adaptive one (1 = Alg. C.1
@@ -98,7 +98,7 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         "iterations": r.info.iterations,
         "sinkhorn_iterations": r.info.sinkhorn_iterations,
         "converged": r.info.all_projections_converged,
-        "precision": if a.exact_f64 { "f64" } else { "mixed (f64 refresh every 10, f32 increments)" },
+        "precision": if a.exact_f64 { "f64" } else { "mixed (f32 increments, f64 refresh every 10 iterations or 0.1 accumulated change)" },
         "sinkhorn_overrelaxation": r.info.history.last().map(|h| h.sinkhorn.overrelaxation),
         "plan_shape": [r.gamma.nrows(), r.gamma.ncols()],
         "output": a.output.display().to_string(),

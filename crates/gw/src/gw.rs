@@ -48,17 +48,21 @@ pub struct GwOptions {
     pub warm_potentials: bool,
     /// Update X = D0\[μ0\]Γ\[μ\]Dᵀ by its increment X ← X + D0\[μ0\](Γ^i − Γ^{i−1})\[μ\]Dᵀ
     /// with the two products in f32 (about 2.3× the f64 GEMM rate here), recomputing X exactly
-    /// in f64 every [`Self::refresh_every`] iterations and at the last one. The f32 rounding
-    /// is relative to the increment, which shrinks as the iteration settles, so the result
-    /// stays close to the all-f64 one: on the thesis's layer workload (n = 1000, 32 × 32 grid,
-    /// α = 0.005, I = 50) the plans differ by 9.3e-10 in L1 and the objectives by 5.7e-11
-    /// relative, below the Sinkhorn tolerance, for 1.9 s instead of 2.9 s
-    /// (`cargo xtask bench gw`, docs/benchmarks.md). Default true; false runs every product
-    /// in f64.
+    /// in f64 every [`Self::refresh_every`] iterations, whenever the changes accumulated since
+    /// the last recomputation exceed [`Self::refresh_budget`], and at the last iteration. The
+    /// f32 rounding is relative to the increments, which shrink as the iteration settles, so
+    /// the result stays within the Sinkhorn tolerance of the all-f64 one: plan L1 differences
+    /// 5e-10–6e-10 on the thesis's layer workload (n = 1000, 32 × 32 grid, α = 0.005, I = 50;
+    /// 1.97 s instead of 2.70 s) and on n = 1000 random clouds (I = 10; 0.49 s instead of
+    /// 0.58 s). Default true; false runs every product in f64.
     pub mixed_precision: bool,
     /// With [`Self::mixed_precision`]: iterations between exact f64 recomputations of X.
     /// Default 10.
     pub refresh_every: usize,
+    /// With [`Self::mixed_precision`]: also recompute X in f64 as soon as the changes
+    /// Σ‖π^i − π^{i−1}‖₁ accumulated in f32 since the last recomputation exceed this (the f32
+    /// error of X is proportional to that sum). Default 0.1.
+    pub refresh_budget: f64,
 }
 
 impl Default for GwOptions {
@@ -72,6 +76,7 @@ impl Default for GwOptions {
             warm_potentials: true,
             mixed_precision: true,
             refresh_every: 10,
+            refresh_budget: 0.1,
         }
     }
 }
@@ -247,6 +252,13 @@ fn check_gw_opts(o: &GwOptions) -> Result<()> {
             reason: "must be >= 0",
         });
     }
+    if o.mixed_precision && !(o.refresh_budget > 0.0) {
+        return Err(GwError::Parameter {
+            name: "refresh_budget (mixed precision)",
+            value: o.refresh_budget,
+            reason: "must be > 0",
+        });
+    }
     if o.mixed_precision && o.refresh_every == 0 {
         return Err(GwError::Parameter {
             name: "refresh_every (mixed precision)",
@@ -398,25 +410,38 @@ fn run(
     gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
     let mut mixed = o.mixed_precision.then(|| MixedProduct::new(&d0m, &dm));
     let c = o.eta / o.alpha;
+    let need_log = tape || o.eta < 1.0;
+    let mut since_refresh = 0.0;
     for it in 1..=o.iterations {
         // Z = (η/α) X + (1 − η) ln Γ^{i−1}.
         {
             let lg = log_gamma.data();
             let xd = x.data();
-            z.data_mut()
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(j, zj)| *zj = c * xd[j] + (1.0 - o.eta) * lg[j]);
+            if need_log && o.eta < 1.0 {
+                z.data_mut()
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(j, zj)| *zj = c * xd[j] + (1.0 - o.eta) * lg[j]);
+            } else {
+                z.data_mut()
+                    .par_iter_mut()
+                    .zip(xd.par_iter())
+                    .for_each(|(zj, xj)| *zj = c * xj);
+            }
         }
-        prev.data_mut().copy_from_slice(ws.kt.data());
+        // Γ^{i−1} moves to `prev`; the projection rebuilds every entry of ws.kt from Z.
+        std::mem::swap(&mut prev, &mut ws.kt);
         if !o.warm_potentials {
             f.fill(0.0);
             g.fill(0.0);
         }
         let sinfo = project_in_place(&z, p.mu0, p.mu, &mut f, &mut g, &mut ws, &o.sinkhorn);
-        // ln Γ^i = Z + f ⊕ g.
-        log_gamma.data_mut().copy_from_slice(z.data());
-        add_potentials(&mut log_gamma, &f, &g, 1.0);
+        // ln Γ^i = Z + f ⊕ g (needed by the next Z when η < 1 and by the tape; otherwise
+        // only the last one is formed, after the loop).
+        if need_log {
+            log_gamma.data_mut().copy_from_slice(z.data());
+            add_potentials(&mut log_gamma, &f, &g, 1.0);
+        }
         let change = weighted_l1_diff(&ws.kt, &prev, p.mu0, p.mu);
         info.iterations += 1;
         info.sinkhorn_iterations += sinfo.iterations;
@@ -429,7 +454,14 @@ fn run(
             tapes.push(log_gamma.clone());
         }
         let stop = o.tol > 0.0 && change < o.tol;
-        let exact = stop || it == o.iterations || it % o.refresh_every.max(1) == 0;
+        since_refresh += change;
+        let exact = stop
+            || it == o.iterations
+            || it % o.refresh_every.max(1) == 0
+            || since_refresh > o.refresh_budget;
+        if exact {
+            since_refresh = 0.0;
+        }
         match mixed.as_mut() {
             Some(m) if !exact => m.add_increment(&mut x, &ws.kt, &prev),
             _ => {
@@ -441,6 +473,11 @@ fn run(
             info.stopped_early = true;
             break;
         }
+    }
+    if !need_log && info.iterations > 0 {
+        // z still holds the last Z.
+        log_gamma.data_mut().copy_from_slice(z.data());
+        add_potentials(&mut log_gamma, &f, &g, 1.0);
     }
     let (gw_loss, entropy) = loss_and_entropy(p, &ws.kt, &x, &log_gamma);
     info.seconds = t0.elapsed().as_secs_f64();
