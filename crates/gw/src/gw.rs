@@ -252,7 +252,7 @@ fn check_gw_opts(o: &GwOptions) -> Result<()> {
             reason: "must be >= 0",
         });
     }
-    if o.mixed_precision && !(o.refresh_budget > 0.0) {
+    if o.mixed_precision && (o.refresh_budget.is_nan() || o.refresh_budget <= 0.0) {
         return Err(GwError::Parameter {
             name: "refresh_budget (mixed precision)",
             value: o.refresh_budget,
