@@ -12,6 +12,7 @@ mod repro;
 mod repro_dnd;
 mod repro_gw;
 mod suite;
+mod tsne;
 
 use std::process::ExitCode;
 

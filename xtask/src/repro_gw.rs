@@ -1,5 +1,7 @@
 //! Reproductions of chapter 5 (GWCNN) on the shared data: fig5.2 (GW maps of FAUST poses to
-//! the grid), fig5.4 (metric learning on a centaur / horse pair) and table5 (TOSCA
+//! the grid), fig5.4 (metric learning on a centaur / horse pair), fig5.8 (t-SNE of the mapped
+//! descriptors before / after metric learning), fig5.9 (convolution features pulled back to
+//! the shapes) and table5 (TOSCA
 //! classification and retrieval, the analogue of Tables 5.1–5.3; SHREC'11 is not available).
 
 use std::fmt::Write as _;
@@ -37,6 +39,8 @@ pub fn run(id: &str, args: &[&str]) -> R<()> {
     match id {
         "fig5.2" => fig5_2(args),
         "fig5.4" => fig5_4(args),
+        "fig5.8" => fig5_8(args),
+        "fig5.9" => fig5_9(args),
         "table5" => table5(args),
         _ => Err(format!("unknown reproduction {id:?}")),
     }
@@ -1048,6 +1052,543 @@ fn table5(args: &[&str]) -> R<()> {
     .ok();
     md.push_str(&md_rows);
     write_section("52_table5", &md)?;
+    eprintln!("{md}");
+    Ok(())
+}
+
+/// Categorical colours for up to 12 classes (hue-spaced, alternating lightness).
+fn class_color(c: usize) -> [u8; 3] {
+    const P: [[u8; 3]; 12] = [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+        [0, 0, 128],
+        [255, 215, 0],
+    ];
+    P[c % P.len()]
+}
+
+/// Scatter plot of a 2-D layout: filled discs coloured by class, held-out shapes ringed.
+fn scatter(y: &[[f64; 2]], labels: &[usize], test: &[bool], size: u32) -> Image {
+    let mut img = Image::new(size, size, [255, 255, 255]);
+    // Extent from the 3rd–97th percentiles (widened by 15 %) so that a single far outlier does
+    // not squeeze the rest; points outside are drawn clamped to the border.
+    let (mut lo, mut hi) = ([0.0; 2], [0.0; 2]);
+    for c in 0..2 {
+        let mut v: Vec<f64> = y.iter().map(|p| p[c]).collect();
+        v.sort_by(f64::total_cmp);
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        let (a, b) = (q(0.03), q(0.97));
+        let w = 0.15 * (b - a);
+        lo[c] = a - w;
+        hi[c] = b + w;
+    }
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-12);
+    for c in 0..2 {
+        let mid = 0.5 * (lo[c] + hi[c]);
+        lo[c] = mid - 0.5 * span;
+        hi[c] = mid + 0.5 * span;
+    }
+    let y: Vec<[f64; 2]> = y
+        .iter()
+        .map(|p| [p[0].clamp(lo[0], hi[0]), p[1].clamp(lo[1], hi[1])])
+        .collect();
+    let margin = 14.0;
+    let scale = (size as f64 - 2.0 * margin) / span;
+    for (k, p) in y.iter().enumerate() {
+        let cx = margin + (p[0] - lo[0]) * scale;
+        let cy = size as f64 - margin - (p[1] - lo[1]) * scale;
+        let r = 6.0;
+        for dy in -8..=8 {
+            for dx in -8..=8 {
+                let d = ((dx * dx + dy * dy) as f64).sqrt();
+                let (x, yy) = (cx as i64 + dx, cy as i64 + dy);
+                if d <= r - 1.5 {
+                    img.set(x, yy, class_color(labels[k]));
+                } else if d <= r + 0.5 && test[k] {
+                    img.set(x, yy, [0, 0, 0]);
+                } else if d <= r {
+                    img.set(x, yy, class_color(labels[k]));
+                }
+            }
+        }
+    }
+    // Panel frame.
+    for t in 0..size as i64 {
+        for (x, yy) in [(t, 0), (t, size as i64 - 1), (0, t), (size as i64 - 1, t)] {
+            img.set(x, yy, [170, 170, 170]);
+        }
+    }
+    img
+}
+
+/// The labelled TOSCA shapes prepared at `points` (GC, CF, WKS; geodesic), one 50 % stratified
+/// split, and a GWCNN trained on its training half (metric learning when `siamese_epochs` > 0).
+struct ToscaRun {
+    ds: Dataset,
+    labels: Vec<usize>,
+    items: Vec<ShapeItem>,
+    shapes: Vec<PreparedShape>,
+    split: noniso_gwcnn::dataset::Split,
+    model: noniso_gwcnn::pipeline::GwcnnModel,
+    report: noniso_gwcnn::pipeline::TrainReport,
+}
+
+fn tosca_trained(
+    tag: &str,
+    points: usize,
+    side: usize,
+    epochs: usize,
+    siamese_epochs: usize,
+) -> R<ToscaRun> {
+    let (ds, labels, items) = tosca_labelled()?;
+    eprintln!(
+        "{tag}: preparing {} TOSCA shapes ({points} points)",
+        items.len()
+    );
+    let shapes = prepare_shapes(
+        &items,
+        &prep_options(points, &ALL, DistanceKind::Geodesic),
+        &|_, _| {},
+    )
+    .map_err(s)?;
+    let split = repeated_splits(&labels, 0.5, 1, 1000).map_err(s)?.remove(0);
+    let train_refs: Vec<&PreparedShape> = split.train.iter().map(|&i| &shapes[i]).collect();
+    let tr_lab: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
+    let mut o = GwcnnOptions::default();
+    o.side = side;
+    o.train.epochs = epochs;
+    o.metric_learning = (siamese_epochs > 0).then_some(MetricLearning {
+        epochs: siamese_epochs,
+        margin: None,
+        learning_rate: 1e-3,
+        seed: 0,
+    });
+    let names: Vec<String> = ALL.iter().map(|f| f.name().to_string()).collect();
+    eprintln!("{tag}: {siamese_epochs} Siamese epochs, then the classifier ({epochs} epochs)");
+    let (model, report) = train_gwcnn(&train_refs, &tr_lab, &ds.classes, &names, &o, &mut |st| {
+        if let Stage::Siamese(e, n, l) = st
+            && (e + 1) % 10 == 0
+        {
+            eprintln!("  Siamese epoch {}/{n}: loss {l:.4}", e + 1);
+        }
+    })
+    .map_err(s)?;
+    Ok(ToscaRun {
+        ds,
+        labels,
+        items,
+        shapes,
+        split,
+        model,
+        report,
+    })
+}
+
+/// Fig. 5.8 analogue: t-SNE layouts of the 100 TOSCA shapes under three representations
+/// (GW images with the grid metric, GW images with the learned metric, the classifier's
+/// retrieval descriptor), with 1-NN class agreement as the number behind each panel.
+fn fig5_8(args: &[&str]) -> R<()> {
+    let points = parse_usize(args, "--points", 300)?;
+    let side = parse_usize(args, "--side", 16)?;
+    let siamese_epochs = parse_usize(args, "--siamese-epochs", 60)?;
+    let epochs = parse_usize(args, "--epochs", 200)?;
+    let t0 = Instant::now();
+    let ToscaRun {
+        ds,
+        labels,
+        shapes,
+        split: sp,
+        model,
+        report: rep,
+        ..
+    } = tosca_trained("fig5.8", points, side, epochs, siamese_epochs)?;
+    let all_refs: Vec<&PreparedShape> = shapes.iter().collect();
+    let n = shapes.len();
+    // Images under the grid metric and under the learned one, standardized with the training
+    // statistics (the model's standardizer).
+    let grid_layer = MetricAlignmentLayer::new(layer_options(GridKind::Distorted, side));
+    let learned_layer = noniso_gwcnn::pipeline::model_layer(&model).map_err(s)?;
+    let flat = |layer: &MetricAlignmentLayer| -> R<(Vec<f64>, usize)> {
+        let mut imgs = map_images(layer, &all_refs, &|_, _| {}).map_err(s)?;
+        for m in &mut imgs {
+            model.standardizer.apply(m);
+        }
+        let dim = imgs[0].nrows() * imgs[0].ncols();
+        let mut v = Vec::with_capacity(n * dim);
+        for m in &imgs {
+            for c in 0..m.ncols() {
+                for p in 0..m.nrows() {
+                    v.push(m[(p, c)]);
+                }
+            }
+        }
+        Ok((v, dim))
+    };
+    let (x_grid, dim) = flat(&grid_layer)?;
+    let (x_learned, _) = flat(&learned_layer)?;
+    let pred = noniso_gwcnn::pipeline::predict(&model, &all_refs, &|_, _| {}).map_err(s)?;
+    let all: Vec<usize> = (0..n).collect();
+    let sc = score(&pred, &labels, &sp.test, &all);
+    let is_test: Vec<bool> = (0..n).map(|i| sp.test.contains(&i)).collect();
+    let mut md = String::new();
+    writeln!(md, "## fig5.8: t-SNE of the mapped descriptors (TOSCA)\n").ok();
+    let mut panels = Vec::new();
+    let mut rows = Vec::new();
+    for (label, x, d) in [
+        ("GW images, grid metric D0", &x_grid, dim),
+        ("GW images, learned metric D0", &x_learned, dim),
+        (
+            "classifier retrieval descriptor",
+            &pred.descriptors,
+            pred.dim,
+        ),
+    ] {
+        let d2 = crate::tsne::squared_distances(x, n, d);
+        let to = crate::tsne::TsneOptions::default();
+        let y = crate::tsne::tsne(&d2, n, &to);
+        let kl = crate::tsne::kl_divergence(&crate::tsne::affinities(&d2, n, to.perplexity), &y);
+        let flat_y: Vec<f64> = y.iter().flat_map(|v| [v[0], v[1]]).collect();
+        let e2 = crate::tsne::squared_distances(&flat_y, n, 2);
+        rows.push((
+            label,
+            crate::tsne::one_nn_accuracy(&d2, n, &labels, &sp.test),
+            crate::tsne::one_nn_accuracy(&d2, n, &labels, &all),
+            crate::tsne::one_nn_accuracy(&e2, n, &labels, &all),
+            kl,
+        ));
+        panels.push(scatter(&y, &labels, &is_test, 360));
+    }
+    let refs: Vec<&Image> = panels.iter().collect();
+    std::fs::create_dir_all(figures()).map_err(s)?;
+    let gap = Image::new(12, 360, [255, 255, 255]);
+    let spaced = [refs[0], &gap, refs[1], &gap, refs[2]];
+    Image::hstack(&spaced, [255, 255, 255])
+        .write_png(figures().join("fig5_8_tsne.png"))
+        .map_err(s)?;
+    writeln!(
+        md,
+        "`cargo xtask repro fig5.8 --points {points} --side {side} --siamese-epochs \
+         {siamese_epochs} --epochs {epochs}` ({:.0} s). The thesis embeds SHREC'11 (not \
+         available here) and compares Geometry Images (not implemented) with GW images before \
+         and after metric learning. Here: the 100 labelled TOSCA shapes (11 classes), GC/CF/WKS \
+         at {points} points, a {side}×{side} distorted grid, D0 learned by the Siamese loss \
+         (5.3) on a 50 % stratified split ({} shapes; margin {:.3}, training loss {:.3} → \
+         {:.3}), exact t-SNE (perplexity 10, 1000 iterations, our implementation). Each dot is \
+         a shape coloured by class; ringed dots are held out; the few points beyond the 3rd–97th percentile extent are drawn on the panel border. The classifier (trained on the \
+         same split) reaches accuracy {:.1} % and mAP {:.3} on the held-out half.\n",
+        t0.elapsed().as_secs_f64(),
+        sp.train.len(),
+        rep.margin.unwrap_or(f64::NAN),
+        rep.siamese_losses.first().copied().unwrap_or(f64::NAN),
+        rep.siamese_kept_epoch
+            .map_or(f64::NAN, |k| rep.siamese_losses[k]),
+        100.0 * sc.accuracy,
+        sc.map
+    )
+    .ok();
+    writeln!(md, "![fig5.8](figures/fig5_8_tsne.png)\n").ok();
+    writeln!(
+        md,
+        "Panels left to right: {}.\n",
+        rows.iter().map(|r| r.0).collect::<Vec<_>>().join(" | ")
+    )
+    .ok();
+    writeln!(
+        md,
+        "| representation | 1-NN class agreement, held-out shapes | 1-NN, all shapes (leave one out) | 1-NN in the 2-D t-SNE layout | t-SNE KL(P‖Q) |\n|---|---:|---:|---:|---:|"
+    )
+    .ok();
+    for (l, a, b, c, kl) in &rows {
+        writeln!(
+            md,
+            "| {l} | {:.1} % | {:.1} % | {:.1} % | {kl:.3} |",
+            100.0 * a,
+            100.0 * b,
+            100.0 * c
+        )
+        .ok();
+    }
+    let legend: Vec<String> = ds
+        .classes
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            let [r, g, b] = class_color(c);
+            format!("{name} #{r:02x}{g:02x}{b:02x}")
+        })
+        .collect();
+    writeln!(
+        md,
+        "\nColours: {}. Chance for 1-NN agreement is about 1/11 per class-balanced draw; \
+         the majority class is 20 %.\n",
+        legend.join(", ")
+    )
+    .ok();
+    write_section("54_fig5.8", &md)?;
+    eprintln!("{md}");
+    Ok(())
+}
+
+/// Per-sample features pulled back from a grid map (`channels × mside × mside`) through the
+/// fuzzy map Γ (n0 × n, density): F_k = Σ_i Γ_ik μ0_i A(i), where grid node i = row·side + col
+/// reads map cell (row·mside/side, col·mside/side). Returns n rows of `channels` values.
+fn pull_back(
+    data: &[f64],
+    channels: usize,
+    mside: usize,
+    gamma: &Mat<f64>,
+    mu0: &[f64],
+    side: usize,
+) -> Vec<Vec<f64>> {
+    let n = gamma.ncols();
+    let cell = |i: usize| {
+        let (r, c) = (i / side, i % side);
+        (r * mside / side) * mside + c * mside / side
+    };
+    (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let mut f = vec![0.0; channels];
+            for i in 0..side * side {
+                let w = gamma[(i, k)] * mu0[i];
+                let q = cell(i);
+                for (ch, v) in f.iter_mut().enumerate() {
+                    *v += w * data[ch * mside * mside + q];
+                }
+            }
+            f
+        })
+        .collect()
+}
+
+fn l2(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Fig. 5.9 analogue: the classifier's first and last convolution features pulled back to the
+/// shapes through the GW maps, shown as feature-space distances from one point, and scored by
+/// how well nearest-feature matching between two dogs follows TOSCA's ground truth.
+fn fig5_9(args: &[&str]) -> R<()> {
+    let points = parse_usize(args, "--points", 1000)?;
+    let epochs = parse_usize(args, "--epochs", 200)?;
+    let t0 = Instant::now();
+    let ToscaRun {
+        items,
+        shapes,
+        model,
+        ..
+    } = tosca_trained("fig5.9", points, 32, epochs, 0)?;
+    let stem = |i: usize| {
+        items[i]
+            .0
+            .file_stem()
+            .map(|x| x.to_string_lossy().to_string())
+            .unwrap_or_default()
+    };
+    let find = |name: &str| -> R<usize> {
+        (0..items.len())
+            .find(|&i| stem(i) == name)
+            .ok_or_else(|| format!("fig5.9: {name} is not in the TOSCA labels file"))
+    };
+    let (iq, is, io) = (find("dog0")?, find("dog1")?, find("wolf0")?);
+    let layer = noniso_gwcnn::pipeline::model_layer(&model).map_err(s)?;
+    let (side, mu0) = (layer.side(), layer.mu0().to_vec());
+    let root = crate::data::data_root();
+    let paths = DatasetPaths::new(&root, EvalDataset::ToscaIso5k);
+    let picked = [iq, is, io];
+    let meshes: Vec<TriMesh> = picked
+        .iter()
+        .map(|&i| read_mesh(&items[i].0).map_err(s))
+        .collect::<R<_>>()?;
+    // Levels: standardized point features (no map), first conv block, last conv block.
+    let mut feats: Vec<Vec<Vec<Vec<f64>>>> = Vec::new(); // [shape][level][sample][channel]
+    let mut level_names = vec!["point features (GC, CF, WKS), no map".to_string()];
+    let mut last_side = 0;
+    for &i in &picked {
+        let sh = &shapes[i];
+        let x = sh.input();
+        let st = layer.initial_state(&x).map_err(s)?;
+        let out = layer.forward(&x, &st).map_err(s)?;
+        let mut img = out.images.clone();
+        model.standardizer.apply(&mut img);
+        let buf = noniso_gwcnn::pipeline::pack_images(&[&img]);
+        let maps = model.cnn.feature_maps(&buf).map_err(s)?;
+        let mut f = sh.features.clone();
+        model.standardizer.apply(&mut f);
+        let raw: Vec<Vec<f64>> = (0..f.nrows())
+            .map(|k| (0..f.ncols()).map(|c| f[(k, c)]).collect())
+            .collect();
+        let mut levels = vec![raw];
+        for m in [&maps[0], &maps[maps.len() - 1]] {
+            levels.push(pull_back(
+                &m.data,
+                m.channels,
+                m.side,
+                &out.state.gamma,
+                &mu0,
+                side,
+            ));
+        }
+        if level_names.len() == 1 {
+            level_names.push(format!(
+                "first conv block ({} channels, {}×{})",
+                maps[0].channels, maps[0].side, maps[0].side
+            ));
+            let l = &maps[maps.len() - 1];
+            last_side = l.side;
+            level_names.push(format!(
+                "last conv block ({} channels, {}×{})",
+                l.channels, l.side, l.side
+            ));
+        }
+        feats.push(levels);
+    }
+    // Ground truth dog0 → dog1 (same class: TOSCA's correspondences apply).
+    let (q, sh1) = (&shapes[iq], &shapes[is]);
+    let vts_q = read_vts(paths.vts("dog0"), Some(meshes[0].n_vertices())).map_err(s)?;
+    let vts_s = read_vts(paths.vts("dog1"), Some(meshes[1].n_vertices())).map_err(s)?;
+    let sym_s = read_vts(paths.sym_vts("dog1"), Some(meshes[1].n_vertices())).map_err(s)?;
+    let t = gt_targets(&meshes[0], q, &meshes[1], sh1, &vts_q, &vts_s);
+    let ts = gt_targets(&meshes[0], q, &meshes[1], sh1, &vts_q, &sym_s);
+    let unit = sh1.sampled.d_scale / meshes[1].total_area().sqrt();
+    let mut table = String::from(
+        "| features | nearest-feature match error | symmetric-aware | samples with GT |\n|---|---:|---:|---:|\n",
+    );
+    let mut chance = (0.0, 0usize);
+    for tk in t.iter().flatten() {
+        chance.0 += (0..sh1.mu.len()).map(|j| sh1.d[(j, *tk)]).sum::<f64>() / sh1.mu.len() as f64;
+        chance.1 += 1;
+    }
+    let mut errs = Vec::new();
+    for (lv, lname) in level_names.iter().enumerate() {
+        let (fq, fs) = (&feats[0][lv], &feats[1][lv]);
+        let (mut e, mut es, mut c) = (0.0, 0.0, 0usize);
+        for (k, tk) in t.iter().enumerate() {
+            if let Some(tk) = *tk {
+                let j = (0..fs.len())
+                    .min_by(|&a, &b| l2(&fs[a], &fq[k]).total_cmp(&l2(&fs[b], &fq[k])))
+                    .unwrap_or(0);
+                let d = sh1.d[(j, tk)];
+                e += d;
+                es += ts[k].map_or(d, |t2| d.min(sh1.d[(j, t2)]));
+                c += 1;
+            }
+        }
+        let (e, es) = (unit * e / c.max(1) as f64, unit * es / c.max(1) as f64);
+        errs.push((e, es));
+        writeln!(table, "| {lname} | {e:.3} | {es:.3} | {c} |").ok();
+    }
+    writeln!(
+        table,
+        "| chance (uniformly random match) | {:.3} | | {} |",
+        unit * chance.0 / chance.1.max(1) as f64,
+        chance.1
+    )
+    .ok();
+    // Figure: distance in feature space from one point p of dog0 (its vertex farthest along
+    // +x, on a front paw), on dog0, dog1 and wolf0; rows = first / last conv block.
+    let pv = parse_usize(args, "--vertex", usize::MAX)?;
+    let pv = if pv < meshes[0].n_vertices() {
+        pv
+    } else {
+        (0..meshes[0].n_vertices())
+            .max_by(|&a, &b| meshes[0].vertices()[a][0].total_cmp(&meshes[0].vertices()[b][0]))
+            .unwrap_or(0)
+    };
+    let pk = nearest(&q.positions, meshes[0].vertices()[pv]);
+    let mut rows = Vec::new();
+    for lv in [1usize, 2] {
+        let fp = feats[0][lv][pk].clone();
+        let per_shape: Vec<Vec<f64>> = (0..3)
+            .map(|si| {
+                let sh = &shapes[picked[si]];
+                let d: Vec<f64> = feats[si][lv].iter().map(|f| l2(f, &fp)).collect();
+                meshes[si]
+                    .vertices()
+                    .iter()
+                    .map(|&v| d[nearest(&sh.positions, v)])
+                    .collect()
+            })
+            .collect();
+        let hi = per_shape
+            .iter()
+            .flatten()
+            .cloned()
+            .fold(0.0f64, f64::max)
+            .max(1e-12);
+        let mut tiles = Vec::new();
+        for si in 0..3 {
+            let cols = scalar_colors(&per_shape[si], ColorMap::Viridis, Some((0.0, hi)));
+            tiles.push(render_colored(
+                &meshes[si],
+                &cols,
+                Frame::z_up(),
+                View::Side,
+            )?);
+        }
+        let r: Vec<&Image> = tiles.iter().collect();
+        rows.push(Image::hstack(&r, [255, 255, 255]));
+    }
+    std::fs::create_dir_all(figures()).map_err(s)?;
+    vstack(&rows, [255, 255, 255])
+        .write_png(figures().join("fig5_9_conv_features.png"))
+        .map_err(s)?;
+    let mut md = String::new();
+    writeln!(
+        md,
+        "## fig5.9: convolution features pulled back to the shapes (TOSCA)\n"
+    )
+    .ok();
+    writeln!(
+        md,
+        "`cargo xtask repro fig5.9 --points {points} --epochs {epochs}` ({:.0} s). The thesis \
+         shows SHREC'11 birds (not available here). Here the classifier is trained on a 50 % \
+         stratified split of the 100 TOSCA shapes (GC/CF/WKS, {points} points, 32×32 distorted \
+         grid, no metric learning); the output of its first and last convolution blocks (after \
+         batch norm and ReLU) is pulled back to each shape's samples through its GW map, \
+         F_k = Σ_i Γ_ik μ0_i A(i) (the last block's {}×{} cells are read at the grid node's \
+         position). Rows: first block, last block; columns: dog0 (the query point p is its \
+         vertex {pv}, the one farthest along +x, on a front paw), dog1 (same class), wolf0 (another class); \
+         colour = ‖F(q) − F(p)‖ (dark = similar), one scale per row.\n",
+        t0.elapsed().as_secs_f64(),
+        last_side,
+        last_side
+    )
+    .ok();
+    writeln!(md, "![fig5.9](figures/fig5_9_conv_features.png)\n").ok();
+    writeln!(
+        md,
+        "Matching every sample of dog0 to the dog1 sample with the nearest features, scored \
+         against TOSCA's ground truth (geodesic distance ÷ √area on dog1; the symmetric-aware \
+         column also accepts the mirror image):\n"
+    )
+    .ok();
+    md.push_str(&table);
+    let better = if errs[2].1 < errs[1].1 {
+        "the last block's features match better than the first block's"
+    } else {
+        "the last block's features do not match better than the first block's"
+    };
+    writeln!(
+        md,
+        "\nWith the symmetric-aware score, {better} ({:.3} vs {:.3}); the thesis observes the \
+         last layer to be the more detailed one.\n",
+        errs[2].1, errs[1].1
+    )
+    .ok();
+    write_section("55_fig5.9", &md)?;
     eprintln!("{md}");
     Ok(())
 }

@@ -304,6 +304,17 @@ struct RunningStats {
     var: Vec<f64>,
 }
 
+/// Activations of one conv block (`channels × side × side`, index `(c·side + row)·side + col`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureMap {
+    /// Channels.
+    pub channels: usize,
+    /// Spatial side (the block's input resolution; pooling follows).
+    pub side: usize,
+    /// Values after batch norm and ReLU.
+    pub data: Vec<f64>,
+}
+
 /// The GWCNN classifier; see the module documentation for the architecture.
 #[derive(Clone)]
 pub struct Cnn {
@@ -717,31 +728,60 @@ impl Cnn {
         Ok(logits.chunks(self.cfg.num_classes).map(argmax).collect())
     }
 
+    /// Inference-mode outputs of every conv block after batch norm and ReLU, before pooling
+    /// (what Fig. 5.9 pulls back to the shapes): one [`FeatureMap`] per block, for one image
+    /// (`in_channels × side × side`).
+    ///
+    /// # Errors
+    /// As [`Cnn::predict`] for a single image.
+    pub fn feature_maps(&self, image: &[f64]) -> Result<Vec<FeatureMap>> {
+        self.check_images(image, 1)?;
+        let mut x = image.to_vec();
+        let mut out = Vec::with_capacity(self.layers.len());
+        for l in 0..self.layers.len() {
+            let (z, pooled) = self.infer_block(l, &x);
+            let g = &self.layers[l];
+            out.push(FeatureMap {
+                channels: g.cout,
+                side: g.side,
+                data: z,
+            });
+            x = pooled;
+        }
+        Ok(out)
+    }
+
+    /// Inference through conv block `l`: (activations after BN + ReLU, pooled output).
+    fn infer_block(&self, l: usize, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let g = &self.layers[l];
+        let p = &self.params.conv[l];
+        let mut col = vec![0.0; g.k() * g.plane()];
+        let mut z = vec![0.0; g.out_len()];
+        conv_forward_image(&p.w, &p.b, g, x, &mut col, &mut z);
+        let r = &self.running[l];
+        bn_inference_inplace(
+            &mut z,
+            1,
+            g.cout,
+            g.plane(),
+            &p.gamma,
+            &p.beta,
+            &r.mean,
+            &r.var,
+        );
+        for v in &mut z {
+            *v = v.max(0.0);
+        }
+        let mut pooled = vec![0.0; g.pooled_len()];
+        let mut arg = vec![0usize; g.pooled_len()];
+        maxpool_forward(&z, g.cout, g.side, &mut pooled, &mut arg);
+        (z, pooled)
+    }
+
     fn infer_one(&self, img: &[f64], logits: &mut [f64], desc: &mut [f64]) {
         let mut x = img.to_vec();
-        for (l, g) in self.layers.iter().enumerate() {
-            let p = &self.params.conv[l];
-            let mut col = vec![0.0; g.k() * g.plane()];
-            let mut z = vec![0.0; g.out_len()];
-            conv_forward_image(&p.w, &p.b, g, &x, &mut col, &mut z);
-            let r = &self.running[l];
-            bn_inference_inplace(
-                &mut z,
-                1,
-                g.cout,
-                g.plane(),
-                &p.gamma,
-                &p.beta,
-                &r.mean,
-                &r.var,
-            );
-            for v in &mut z {
-                *v = v.max(0.0);
-            }
-            let mut pooled = vec![0.0; g.pooled_len()];
-            let mut arg = vec![0usize; g.pooled_len()];
-            maxpool_forward(&z, g.cout, g.side, &mut pooled, &mut arg);
-            x = pooled;
+        for l in 0..self.layers.len() {
+            x = self.infer_block(l, &x).1;
         }
         let (f, h, k) = (self.flat_dim, self.cfg.hidden, self.cfg.num_classes);
         linear_forward(&x, 1, f, &self.params.fc1, h, desc);

@@ -584,3 +584,45 @@ fn default_config_epoch_and_augmentation() {
     train(&mut cnn_aug2, &images, &labels, &opts, &mut |_, _| {}).unwrap();
     assert_eq!(cnn_aug2.flat_parameters(), cnn_aug.flat_parameters());
 }
+
+#[test]
+fn feature_maps_feed_the_descriptor_exactly() {
+    let cnn = Cnn::new(tiny_cfg()).unwrap();
+    let mut rng = SmallRng::seed_from_u64(31);
+    let img = randn(&mut rng, 2 * 8 * 8);
+    let maps = cnn.feature_maps(&img).unwrap();
+    assert_eq!(maps.len(), 2);
+    assert_eq!((maps[0].channels, maps[0].side), (3, 8));
+    assert_eq!((maps[1].channels, maps[1].side), (4, 4));
+    assert!(maps.iter().all(|m| m.data.iter().all(|v| *v >= 0.0)));
+    assert!(maps[0].data.iter().any(|v| *v > 0.0));
+    // Pool the last map and apply fc1 + ReLU by hand: this is the retrieval descriptor.
+    let last = &maps[1];
+    let pooled = max_pool2x2(&last.data, last.channels, last.side).unwrap();
+    let arrays = cnn.to_named_arrays();
+    let get = |name: &str| {
+        arrays
+            .iter()
+            .find(|(n, _, _)| n == name)
+            .map(|(_, _, v)| v.clone())
+            .unwrap()
+    };
+    let (w, b) = (get("fc1.weight"), get("fc1.bias"));
+    let h = b.len();
+    let desc: Vec<f64> = (0..h)
+        .map(|j| {
+            let s: f64 = (0..pooled.len())
+                .map(|i| w[j * pooled.len() + i] * pooled[i])
+                .sum();
+            (s + b[j]).max(0.0)
+        })
+        .collect();
+    let (_, want) = cnn.predict(&img, 1).unwrap();
+    for (a, b) in desc.iter().zip(&want) {
+        assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    }
+    // Another image gives other maps; a wrong length is refused.
+    let other = randn(&mut rng, 2 * 8 * 8);
+    assert_ne!(cnn.feature_maps(&other).unwrap()[0], maps[0]);
+    assert!(cnn.feature_maps(&img[1..]).is_err());
+}
