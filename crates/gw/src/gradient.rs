@@ -114,7 +114,9 @@ impl GwTape {
                     .par_iter_mut()
                     .zip(gz.data().par_iter())
                     .enumerate()
-                    .for_each(|(j, (o, w))| *o = e * (lg.data()[j] - lp.data()[j]).exp() * w);
+                    .for_each(|(j, (o, w))| {
+                        *o = e * crate::sinkhorn::exp_flush(lg.data()[j] - lp.data()[j]) * w
+                    });
             } else {
                 gnew.data_mut().fill(0.0);
             }
@@ -166,7 +168,10 @@ impl GwTape {
 
 fn exp_of(a: &ColMat) -> ColMat {
     let mut b = a.clone();
-    b.data_mut().par_iter_mut().for_each(|x| *x = x.exp());
+    // Flushed below e^-700: subnormal results would take the slow path of libm's exp.
+    b.data_mut()
+        .par_iter_mut()
+        .for_each(|x| *x = crate::sinkhorn::exp_flush(*x));
     b
 }
 
