@@ -688,6 +688,17 @@ fn table5_learning(args: &[&str]) -> R<()> {
     let siamese_side = parse_usize(args, "--side", 16)?;
     let siamese_splits = parse_usize(args, "--splits", 3)?;
     let points = siamese_points;
+    // The thesis-size run (1000 points, 32 × 32) gets its own section beside the reduced one.
+    let full = siamese_points >= 1000 && siamese_side >= 32;
+    let size_note = if full {
+        format!(
+            "at the thesis's size (§5.2.2) with {siamese_epochs} Siamese epochs instead of its 100 \
+             (each epoch differentiates two GW solves per training pair)"
+        )
+    } else {
+        "at reduced size because D0 has n0² entries and every step differentiates two GW solves"
+            .to_string()
+    };
     let t0 = Instant::now();
     let (ds, labels, items) = tosca_labelled()?;
     let mut o = GwcnnOptions::default();
@@ -758,18 +769,19 @@ fn table5_learning(args: &[&str]) -> R<()> {
                 }
             }
         }
+        // Mean ± sample std over the splits (no ± for a single split).
         let f = |v: &[f64], pct: bool| {
             let (m, sd) = mean_std(v);
-            if pct {
-                format!("{:.1} ± {:.1}", 100.0 * m, 100.0 * sd)
-            } else {
-                format!("{m:.3} ± {sd:.3}")
+            match (pct, v.len() > 1) {
+                (true, true) => format!("{:.1} ± {:.1}", 100.0 * m, 100.0 * sd),
+                (true, false) => format!("{:.1}", 100.0 * m),
+                (false, true) => format!("{m:.3} ± {sd:.3}"),
+                (false, false) => format!("{m:.3}"),
             }
         };
         writeln!(
             learn_note,
-            "\nMetric learning (Table 5.2's first row), at reduced size because D0 has n0² \
-             entries and every step differentiates two GW solves: {sp_pts} points per shape, \
+            "\nMetric learning (Table 5.2's first row), {size_note}: {sp_pts} points per shape, \
              {siamese_side}×{siamese_side} grid, {siamese_epochs} Siamese epochs (automatic \
              margin = mean image distance between classes; {:.0} s for {} splits × 2 runs), \
              50 % training split, both rows at these settings:\n\n\
@@ -792,7 +804,18 @@ fn table5_learning(args: &[&str]) -> R<()> {
         .ok();
     }
     let mut md = String::new();
-    writeln!(md, "## table5-learning: metric learning on TOSCA\n").ok();
+    let (section, title) = if full {
+        (
+            "53b_table5-learning-full",
+            "## table5-learning (thesis size): metric learning on TOSCA\n",
+        )
+    } else {
+        (
+            "53_table5-learning",
+            "## table5-learning: metric learning on TOSCA\n",
+        )
+    };
+    writeln!(md, "{title}").ok();
     writeln!(
         md,
         "`cargo xtask repro table5 --learning --points {siamese_points} --side {siamese_side} \
@@ -801,7 +824,7 @@ fn table5_learning(args: &[&str]) -> R<()> {
     )
     .ok();
     md.push_str(&learn_note);
-    write_section("53_table5-learning", &md)?;
+    write_section(section, &md)?;
     eprintln!("{md}");
     Ok(())
 }
