@@ -43,6 +43,17 @@ fn save(dir: &std::path::Path, name: &str, m: &Mat<f64>) -> Result<(), String> {
     write_npy(dir.join(name), &[m.nrows(), m.ncols()], &col_major(m)).map_err(|e| e.to_string())
 }
 
+/// Comma-separated values, e.g. `250,500,1000`.
+fn parse_list<T: std::str::FromStr>(v: &str, what: &str) -> Result<Vec<T>, String> {
+    v.split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<T>()
+                .map_err(|_| format!("bad {what} {s:?}"))
+        })
+        .collect()
+}
+
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut sizes = vec![250usize, 500, 1000];
     let mut iters = 10usize;
@@ -63,32 +74,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 .ok_or_else(|| format!("{a} needs a value\n{USAGE}"))
         };
         match a.as_str() {
-            "--sizes" => {
-                sizes = val()?
-                    .split(',')
-                    .map(|s| {
-                        s.trim()
-                            .parse::<usize>()
-                            .map_err(|_| format!("bad size {s:?}"))
-                    })
-                    .collect::<Result<_, _>>()?
-            }
+            "--sizes" => sizes = parse_list(val()?, "size")?,
             "--iters" => iters = val()?.parse().map_err(|_| "bad --iters")?,
             "--reps" => reps = val()?.parse().map_err(|_| "bad --reps")?,
             "--pot-reps" => pot_reps = val()?.parse().map_err(|_| "bad --pot-reps")?,
             "--no-grad" => grad = false,
             "--mesh" => layer_mesh = Some(val()?.into()),
             "--no-layer" => layer_mesh = None,
-            "--layer-alphas" => {
-                layer_alphas = val()?
-                    .split(',')
-                    .map(|s| {
-                        s.trim()
-                            .parse::<f64>()
-                            .map_err(|_| format!("bad alpha {s:?}"))
-                    })
-                    .collect::<Result<_, _>>()?
-            }
+            "--layer-alphas" => layer_alphas = parse_list(val()?, "alpha")?,
             _ => return Err(format!("unknown argument {a:?}\n{USAGE}")),
         }
     }
