@@ -163,6 +163,40 @@ fn gw_plan_between_a_shape_and_the_grid() {
     let plan = noniso_mesh::io::npy::read_npy(&out).unwrap();
     assert_eq!(plan.shape, vec![64, 60]);
     assert!(plan.data.iter().all(|x| x.is_finite() && *x >= 0.0));
+    assert!(v["precision"].as_str().unwrap().starts_with("mixed"));
+    // The all-f64, fixed-ω run reaches the same plan (same fixed point, other path).
+    let out64 = tmp("plan64.npy");
+    let v64 = json(
+        &bin()
+            .arg("gw")
+            .arg(fixture("bumpy_sphere.off"))
+            .args(["--grid", "8", "--points", "60", "--iterations", "10"])
+            .args(["--exact-f64", "--omega", "1", "--json", "-o"])
+            .arg(&out64)
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v64["precision"], "f64");
+    assert_eq!(v64["sinkhorn_overrelaxation"], 1.0);
+    let plan64 = noniso_mesh::io::npy::read_npy(&out64).unwrap();
+    let l1: f64 = plan
+        .data
+        .iter()
+        .zip(&plan64.data)
+        .map(|(a, b)| (a - b).abs())
+        .sum::<f64>()
+        / plan.data.iter().sum::<f64>();
+    assert!(l1 < 1e-6, "relative plan difference {l1}");
+    // An out-of-range ω is refused with its name.
+    let bad = bin()
+        .arg("gw")
+        .arg(fixture("bumpy_sphere.off"))
+        .args(["--grid", "8", "--points", "60", "--omega", "2.5", "-o"])
+        .arg(tmp("bad.npy"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("omega"));
 }
 
 #[test]
