@@ -100,6 +100,20 @@ fn vstack(images: &[Image], background: [u8; 3]) -> Image {
     out
 }
 
+/// One figure row: tiles side by side on white.
+fn hrow(tiles: &[Image]) -> Image {
+    let r: Vec<&Image> = tiles.iter().collect();
+    Image::hstack(&r, [255, 255, 255])
+}
+
+/// Stacks the rows and writes `docs/figures/<name>`.
+fn write_rows(rows: &[Image], name: &str) -> R<()> {
+    std::fs::create_dir_all(figures()).map_err(s)?;
+    vstack(rows, [255, 255, 255])
+        .write_png(figures().join(name))
+        .map_err(s)
+}
+
 fn percentile_range(v: &[f64]) -> (f64, f64) {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     s.sort_by(f64::total_cmp);
@@ -332,13 +346,9 @@ fn fig5_2(args: &[&str]) -> R<()> {
         );
         let r = render_colored(&meshes[si], &cols, Frame::default(), View::Front)?;
         tiles.insert(0, r);
-        let refs: Vec<&Image> = tiles.iter().collect();
-        rows.push(Image::hstack(&refs, [255, 255, 255]));
+        rows.push(hrow(&tiles));
     }
-    let fig = vstack(&rows, [255, 255, 255]);
-    std::fs::create_dir_all(figures()).map_err(s)?;
-    fig.write_png(figures().join("fig5_2_grid_images.png"))
-        .map_err(s)?;
+    write_rows(&rows, "fig5_2_grid_images.png")?;
 
     // Quantitative check with FAUST's ground truth: the fuzzy map A → grid → B.
     let area_b: Vec<f64> = meshes.iter().map(|m| m.total_area()).collect();
@@ -591,14 +601,10 @@ fn fig5_4(args: &[&str]) -> R<()> {
                     .collect();
                 tiles.push(tile(&v, side, scale, percentile_range(&all)));
             }
-            let r: Vec<&Image> = tiles.iter().collect();
-            rows.push(Image::hstack(&r, [255, 255, 255]));
+            rows.push(hrow(&tiles));
         }
     }
-    std::fs::create_dir_all(figures()).map_err(s)?;
-    vstack(&rows, [255, 255, 255])
-        .write_png(figures().join("fig5_4_metric_learning.png"))
-        .map_err(s)?;
+    write_rows(&rows, "fig5_4_metric_learning.png")?;
     let elapsed = t0.elapsed().as_secs_f64();
     let first = hist.epoch_losses.first().copied().unwrap_or(f64::NAN);
     let best = hist.epoch_losses[hist.kept_epoch];
@@ -1561,13 +1567,9 @@ fn fig5_9(args: &[&str]) -> R<()> {
                 View::Side,
             )?);
         }
-        let r: Vec<&Image> = tiles.iter().collect();
-        rows.push(Image::hstack(&r, [255, 255, 255]));
+        rows.push(hrow(&tiles));
     }
-    std::fs::create_dir_all(figures()).map_err(s)?;
-    vstack(&rows, [255, 255, 255])
-        .write_png(figures().join("fig5_9_conv_features.png"))
-        .map_err(s)?;
+    write_rows(&rows, "fig5_9_conv_features.png")?;
     let mut md = String::new();
     writeln!(
         md,
