@@ -30,6 +30,7 @@ def layer():
     import ot.gromov._bregman as gb
 
     d, alpha, iters, tol = sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+    reps = int(sys.argv[6]) if len(sys.argv) > 6 else 1
     D0 = np.load(f"{d}/d0.npy")
     D = np.load(f"{d}/d.npy")
     mu0 = np.load(f"{d}/mu0.npy")
@@ -54,15 +55,18 @@ def layer():
     ]
     out = []
     for name, kw, warm in variants:
-        count["n"] = 0
-        t = time.perf_counter()
-        T, log = ot.gromov.entropic_gromov_wasserstein(
-            D0, D, mu0, mu, loss_fun="square_loss", epsilon=4.0 * alpha, symmetric=True,
-            G0=pi0, max_iter=iters, tol=0.0, solver="PGD", warmstart=warm, log=True, **kw)
-        el = time.perf_counter() - t
+        times = []
+        for _ in range(max(reps, 1)):
+            count["n"] = 0
+            t = time.perf_counter()
+            T, log = ot.gromov.entropic_gromov_wasserstein(
+                D0, D, mu0, mu, loss_fun="square_loss", epsilon=4.0 * alpha, symmetric=True,
+                G0=pi0, max_iter=iters, tol=0.0, solver="PGD", warmstart=warm, log=True, **kw)
+            times.append(time.perf_counter() - t)
         out.append({
             "name": name,
-            "time": el,
+            "time": float(np.median(times)),
+            "times": times,
             "gw_dist": float(log["gw_dist"]),
             "plan_l1_diff": float(np.abs(ours - T).sum()),
             "marginal_error": float(np.abs(T.sum(1) - mu0).sum() + np.abs(T.sum(0) - mu).sum()),

@@ -66,7 +66,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
             .join("vtx_5k")
             .join("tr_reg_000.off"),
     );
-    let mut layer_alphas = vec![0.005, 0.002, 0.001];
+    // 0.005 is the thesis's α (§5.2.2); 0.00125 and 0.00025 are POT ε = 0.005 and 0.001, the
+    // settings behind the POT timings (ε = 4α, see crates/gw/src/gw.rs).
+    let mut layer_alphas = vec![0.005, 0.002, 0.001, 0.00125, 0.00025];
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut val = || {
@@ -213,7 +215,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     );
     if let Some(m) = &layer_mesh {
         if m.exists() {
-            layer_workload(m, &layer_alphas, reps)?;
+            layer_workload(m, &layer_alphas, reps, pot_reps)?;
         } else {
             println!(
                 "layer workload skipped: {} not found (set NONISO_DATA or pass --mesh)",
@@ -233,9 +235,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
 /// the product coupling, is a fixed point), for each α in `alphas`. Ours runs three ways (the
 /// defaults; all products in f64; f64 with plain ω = 1 Sinkhorn, the configuration before the
 /// adaptive over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
-/// budget large enough to converge every projection, and with `warmstart = True`. Every row
+/// budget large enough to converge every projection, and with `warmstart = True` (each the
+/// median of `pot_reps` runs). Every row
 /// reports the objective and the plan's L1 distance to our default run.
-fn layer_workload(mesh_path: &std::path::Path, alphas: &[f64], reps: usize) -> Result<(), String> {
+fn layer_workload(
+    mesh_path: &std::path::Path,
+    alphas: &[f64],
+    reps: usize,
+    pot_reps: usize,
+) -> Result<(), String> {
     let mesh = noniso_mesh::io::read_mesh(mesh_path).map_err(|e| e.to_string())?;
     let mut so = noniso_gw::SamplingOptions::default();
     so.n = 1000;
@@ -298,6 +306,7 @@ fn layer_workload(mesh_path: &std::path::Path, alphas: &[f64], reps: usize) -> R
                 alpha.to_string(),
                 iters.to_string(),
                 o.sinkhorn.tol.to_string(),
+                pot_reps.max(1).to_string(),
             ],
         )?;
         let js: serde_json::Value =
@@ -305,9 +314,22 @@ fn layer_workload(mesh_path: &std::path::Path, alphas: &[f64], reps: usize) -> R
         let variants = js["variants"]
             .as_array()
             .ok_or("POT output lacks variants")?;
-        // The fastest POT configuration is the baseline of the ratio column.
+        // The fastest POT configuration is the baseline of the ratio column, whether or not its
+        // projections converged; the speed-up over the fastest *converged* one is printed beside
+        // it. POT stops on ‖πᵀ1 − μ‖₂ ≤ tol, which allows an L1 violation of both marginals up
+        // to about √(n0 + n)·tol; a run counts as converged within 10x that.
         let pot_best = variants
             .iter()
+            .filter_map(|v| v["time"].as_f64())
+            .fold(f64::INFINITY, f64::min);
+        let converged = |v: &serde_json::Value| {
+            v["marginal_error"]
+                .as_f64()
+                .is_some_and(|e| e <= 10.0 * ((n0 + n) as f64).sqrt() * o.sinkhorn.tol)
+        };
+        let pot_best_conv = variants
+            .iter()
+            .filter(|v| converged(v))
             .filter_map(|v| v["time"].as_f64())
             .fold(f64::INFINITY, f64::min);
         let (ours_t, ours_gw) = (runs[0].1, runs[0].2.gw_loss);
@@ -335,7 +357,7 @@ fn layer_workload(mesh_path: &std::path::Path, alphas: &[f64], reps: usize) -> R
             let t = v["time"].as_f64().unwrap_or(f64::NAN);
             let gw = v["gw_dist"].as_f64().unwrap_or(f64::NAN);
             println!(
-                "  {:>6} {:<40} {:>9.3} {:>7.1}x {:>14.9} {:>10.2e} {:>10.2e} {:>9}",
+                "  {:>6} {:<40} {:>9.3} {:>7.1}x {:>14.9} {:>10.2e} {:>10.2e} {:>9}  marginal violation {:.1e}{}",
                 alpha,
                 format!("POT {}", v["name"].as_str().unwrap_or("?")),
                 t,
@@ -345,13 +367,17 @@ fn layer_workload(mesh_path: &std::path::Path, alphas: &[f64], reps: usize) -> R
                 v["plan_l1_diff"].as_f64().unwrap_or(f64::NAN),
                 v["sinkhorn_iterations"]
                     .as_u64()
-                    .map_or("?".to_string(), |x| x.to_string())
+                    .map_or("?".to_string(), |x| x.to_string()),
+                v["marginal_error"].as_f64().unwrap_or(f64::NAN),
+                if converged(v) { "" } else { " (NOT converged)" }
             );
         }
         println!(
-            "  {:>6} speed-up of the defaults over the fastest POT configuration: {:.1}x",
+            "  {:>6} speed-up of the defaults over the fastest POT configuration: {:.1}x; over the fastest converged one: {:.1}x (POT epsilon = {})",
             alpha,
-            pot_best / ours_t
+            pot_best / ours_t,
+            pot_best_conv / ours_t,
+            4.0 * alpha
         );
     }
     Ok(())
