@@ -13,7 +13,7 @@ use rand::{Rng, SeedableRng};
 
 use crate::pyenv::{median, run_script, workspace_root};
 
-const USAGE: &str = "usage: cargo xtask bench gw [--sizes 250,500,1000] [--iters I] [--reps R] [--pot-reps R] [--no-grad] [--mesh PATH | --no-layer] [--layer-alphas 0.005,0.002,0.001]";
+const USAGE: &str = "usage: cargo xtask bench gw [--sizes 250,500,1000] [--iters I] [--reps R] [--pot-reps R] [--no-grad] [--mesh PATH | --no-layer] [--layer-alphas 0.005,0.002,0.001,0.00125,0.00025]";
 
 fn dist(p: &[[f64; 3]]) -> Mat<f64> {
     noniso_gw::euclidean_distances(p).0
@@ -236,8 +236,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
 /// defaults; all products in f64; f64 with plain ω = 1 Sinkhorn, the configuration before the
 /// adaptive over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
 /// budget large enough to converge every projection, and with `warmstart = True` (each the
-/// median of `pot_reps` runs). Every row
-/// reports the objective and the plan's L1 distance to our default run.
+/// median of `pot_reps` runs). Every row reports the objective and the plan's L1 distance to our
+/// default run.
 fn layer_workload(
     mesh_path: &std::path::Path,
     alphas: &[f64],
