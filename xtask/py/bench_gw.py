@@ -66,7 +66,6 @@ def layer():
         out.append({
             "name": name,
             "time": float(np.median(times)),
-            "times": times,
             "gw_dist": float(log["gw_dist"]),
             "plan_l1_diff": float(np.abs(ours - T).sum()),
             "marginal_error": float(np.abs(T.sum(1) - mu0).sum() + np.abs(T.sum(0) - mu).sum()),
