@@ -74,7 +74,28 @@ def layer():
     print(json.dumps({"variants": out}))
 
 
+def gemm():
+    """Median time of one product pair D0 @ G @ D (n0 x n0, n0 x n, n x n) in numpy, f64 (what
+    POT's iteration does) and f32: the dense-product floor of `bench gw`'s layer workload."""
+    n0, n, reps = int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+    rng = np.random.default_rng(0)
+    out = {}
+    for name, dt in (("pair_f64", np.float64), ("pair_f32", np.float32)):
+        a = rng.random((n0, n0)).astype(dt)
+        g = rng.random((n0, n)).astype(dt)
+        b = rng.random((n, n)).astype(dt)
+        times = []
+        for _ in range(reps):
+            t = time.perf_counter()
+            (a @ g) @ b
+            times.append(time.perf_counter() - t)
+        out[name] = float(np.median(times))
+    print(json.dumps(out))
+
+
 def main():
+    if sys.argv[1] == "gemm":
+        return gemm()
     if sys.argv[1] == "sinkhorn":
         return sinkhorn_only()
     if sys.argv[1] == "layer":

@@ -261,6 +261,21 @@ fn layer_workload(
         "  {:>6} {:<40} {:>9} {:>8} {:>14} {:>10} {:>10} {:>9}",
         "alpha", "solver", "time [s]", "POT/ours", "GW objective", "rel diff", "plan L1", "sweeps"
     );
+    // The dense-product floor: every outer iteration of Alg. C.1 (ours and POT's) needs the
+    // pair D0[μ0]·Γ·[μ]Dᵀ (two n³ products), plus one for the start. Measured here on the
+    // workload's own matrices, faer in f32 (our cheapest product) and numpy in f64 (POT's).
+    let floor = gemm_floor(&d0, &s.d, iters + 1)?;
+    println!(
+        "  dense-product floor for {} product pairs: noniso (faer, f32) {:.3} s ({:.0} GFLOP/s), faer f64 {:.3} s ({:.0} GFLOP/s); POT (numpy/OpenBLAS, f64) {:.3} s ({:.0} GFLOP/s), numpy f32 {:.3} s",
+        iters + 1,
+        floor.ours_f32,
+        floor.gflops(floor.ours_f32),
+        floor.ours_f64,
+        floor.gflops(floor.ours_f64),
+        floor.pot_f64,
+        floor.gflops(floor.pot_f64),
+        floor.pot_f32,
+    );
     for &alpha in alphas {
         let o = GwOptions::with(alpha, iters);
         let mut o64 = o.clone();
@@ -379,8 +394,100 @@ fn layer_workload(
             pot_best_conv / ours_t,
             4.0 * alpha
         );
+        println!(
+            "  {:>6} largest speed-up any code doing these products in f32 could reach over the fastest POT (POT time / f32 product floor): {:.1}x",
+            alpha,
+            pot_best / floor.ours_f32
+        );
     }
     Ok(())
+}
+
+/// Times of `pairs` product pairs D0[μ0]·Γ·[μ]Dᵀ (medians of 7 single pairs, scaled).
+struct GemmFloor {
+    pairs: usize,
+    flops_per_pair: f64,
+    ours_f32: f64,
+    ours_f64: f64,
+    pot_f64: f64,
+    pot_f32: f64,
+}
+
+impl GemmFloor {
+    fn gflops(&self, total_s: f64) -> f64 {
+        self.flops_per_pair * self.pairs as f64 / total_s / 1e9
+    }
+}
+
+fn gemm_floor(d0: &Mat<f64>, d: &Mat<f64>, pairs: usize) -> Result<GemmFloor, String> {
+    use faer::linalg::matmul::matmul;
+    let (n0, n) = (d0.nrows(), d.nrows());
+    // Any strictly positive plan of the right shape: GEMM time does not depend on the values
+    // (no subnormals here).
+    let gamma = Mat::<f64>::from_fn(n0, n, |i, k| 1.0 + ((i * 31 + k * 17) % 101) as f64 / 101.0);
+    let par = faer::get_global_parallelism();
+    let reps = 7;
+    fn pair_time<T: faer::traits::ComplexField + Copy>(
+        a: &Mat<T>,
+        g: &Mat<T>,
+        b: &Mat<T>,
+        one: T,
+        par: faer::Par,
+        reps: usize,
+    ) -> f64 {
+        let mut tmp = Mat::<T>::zeros(a.nrows(), g.ncols());
+        let mut out = Mat::<T>::zeros(a.nrows(), b.ncols());
+        let mut ts = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let t = Instant::now();
+            matmul(
+                tmp.as_mut(),
+                faer::Accum::Replace,
+                a.as_ref(),
+                g.as_ref(),
+                one,
+                par,
+            );
+            matmul(
+                out.as_mut(),
+                faer::Accum::Replace,
+                tmp.as_ref(),
+                b.as_ref(),
+                one,
+                par,
+            );
+            ts.push(t.elapsed().as_secs_f64());
+        }
+        median(&ts)
+    }
+    let ours_f64 = pair_time(d0, &gamma, d, 1.0, par, reps);
+    let cast = |m: &Mat<f64>| Mat::<f32>::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] as f32);
+    let ours_f32 = pair_time(&cast(d0), &cast(&gamma), &cast(d), 1.0f32, par, reps);
+    let out = run_script(
+        "bench_gw.py",
+        &[
+            "gemm".into(),
+            n0.to_string(),
+            n.to_string(),
+            reps.to_string(),
+        ],
+    )?;
+    let js: serde_json::Value =
+        serde_json::from_str(out.trim()).map_err(|e| format!("bad numpy output {out:?}: {e}"))?;
+    let get = |k: &str| {
+        js[k]
+            .as_f64()
+            .ok_or_else(|| format!("numpy output lacks {k}: {out}"))
+    };
+    let p = pairs as f64;
+    Ok(GemmFloor {
+        pairs,
+        flops_per_pair: 2.0 * (n0 * n0 * n + n0 * n * n) as f64,
+        ours_f32: ours_f32 * p,
+        ours_f64: ours_f64 * p,
+        pot_f64: get("pair_f64")? * p,
+        pot_f32: get("pair_f32")? * p,
+    })
 }
 
 /// One cold-started projection of the first GW kernel, K = exp(D0[μ0]Γ⁰[μ]Dᵀ/α), ours vs

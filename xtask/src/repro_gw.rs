@@ -661,6 +661,42 @@ struct Config {
     grid: GridKind,
     distance: DistanceKind,
     features: Vec<Feature>,
+    /// Geometry images (noniso_gwcnn::geometry_image) instead of GW images.
+    gi: bool,
+}
+
+/// Raw-feature geometry images (GC, CF, WKS per vertex) of every shape, seconds per shape,
+/// mean flipped-face fraction and mean area distortion of the spherical maps.
+fn geometry_images(items: &[ShapeItem], side: usize) -> R<(Vec<Mat<f64>>, f64, f64, f64)> {
+    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_geometry_image};
+    let t = Instant::now();
+    let mut o = GeometryImageOptions::default();
+    o.side = side;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let out: Vec<(Mat<f64>, f64, f64)> = items
+        .par_iter()
+        .map(|(path, _)| -> R<(Mat<f64>, f64, f64)> {
+            let mesh = read_mesh(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let feats = noniso_gw::vertex_features(&mesh, &noniso_gw::FeatureOptions::default())
+                .map_err(s)?;
+            let (img, map) = mesh_geometry_image(&mesh, &feats, &o)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if d.is_multiple_of(20) || d == items.len() {
+                eprintln!("  geometry images {d}/{}", items.len());
+            }
+            Ok((
+                img,
+                map.flipped_faces as f64 / mesh.n_faces() as f64,
+                map.area_distortion,
+            ))
+        })
+        .collect::<R<Vec<_>>>()?;
+    let n = out.len().max(1) as f64;
+    let flipped = out.iter().map(|x| x.1).sum::<f64>() / n;
+    let dist = out.iter().map(|x| x.2).sum::<f64>() / n;
+    let per = t.elapsed().as_secs_f64() / n;
+    Ok((out.into_iter().map(|x| x.0).collect(), per, flipped, dist))
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -904,36 +940,61 @@ fn table5(args: &[&str]) -> R<()> {
         .map_err(s)?;
         mapped.push((key, imgs, tm.elapsed().as_secs_f64() / refs.len() as f64));
     }
+    eprintln!(
+        "table5: geometry images (GI baseline) of {} shapes",
+        items.len()
+    );
+    let (gi_imgs, gi_s, gi_flipped, gi_dist) = geometry_images(&items, side)?;
     let configs = vec![
+        Config {
+            name: "Geometry images (our GI baseline), GC, CF, WKS",
+            grid: GridKind::Distorted,
+            distance: DistanceKind::Geodesic,
+            features: ALL.to_vec(),
+            gi: true,
+        },
+        Config {
+            name: "Geometry images (our GI baseline), GC, CF, WKS, dihedral augmentation",
+            // `Augmented` only switches the training to the dihedral augmentation here.
+            grid: GridKind::Augmented,
+            distance: DistanceKind::Geodesic,
+            features: ALL.to_vec(),
+            gi: true,
+        },
         Config {
             name: "GC, CF, WKS, geodesic — distorted grid (no learning)",
             grid: GridKind::Distorted,
             distance: DistanceKind::Geodesic,
             features: ALL.to_vec(),
+            gi: false,
         },
         Config {
             name: "GC, CF, WKS, geodesic — augmented grid (no learning)",
             grid: GridKind::Augmented,
             distance: DistanceKind::Geodesic,
             features: ALL.to_vec(),
+            gi: false,
         },
         Config {
             name: "GC, CF, geodesic — distorted grid",
             grid: GridKind::Distorted,
             distance: DistanceKind::Geodesic,
             features: vec![Feature::GaussianCurvature, Feature::ConformalFactor],
+            gi: false,
         },
         Config {
             name: "GC, geodesic — distorted grid",
             grid: GridKind::Distorted,
             distance: DistanceKind::Geodesic,
             features: vec![Feature::GaussianCurvature],
+            gi: false,
         },
         Config {
             name: "GC, CF, WKS, Euclidean — distorted grid",
             grid: GridKind::Distorted,
             distance: DistanceKind::Euclidean,
             features: ALL.to_vec(),
+            gi: false,
         },
     ];
     let mut o = GwcnnOptions::default();
@@ -946,10 +1007,15 @@ fn table5(args: &[&str]) -> R<()> {
     let tc = Instant::now();
     let mut n_trainings = 0usize;
     for cfg in &configs {
-        let (_, imgs, _) = mapped
-            .iter()
-            .find(|(k, _, _)| *k == (cfg.grid, cfg.distance))
-            .expect("mapped");
+        let imgs = if cfg.gi {
+            &gi_imgs
+        } else {
+            &mapped
+                .iter()
+                .find(|(k, _, _)| *k == (cfg.grid, cfg.distance))
+                .expect("mapped")
+                .1
+        };
         let cols: Vec<usize> = cfg
             .features
             .iter()
@@ -1076,7 +1142,17 @@ fn table5(args: &[&str]) -> R<()> {
     .ok();
     writeln!(
         md,
-        "Tables 5.2 (grid variants) and 5.3 (features, distances) analogue:\n"
+        "Tables 5.2 (grid variants) and 5.3 (features, distances) analogue, with Table 5.1's \
+         geometry-image competitor in the first two rows (without and with the dihedral \
+         training augmentation, which covers the sign ambiguity of our orientation frame): our GI (crates/gwcnn/src/geometry_image.rs: \
+         Tutte embedding of the punctured mesh lifted to the sphere and Möbius-centred, \
+         6 entropic-OT steps towards an authalic map, orientation from the first two \
+         Laplace–Beltrami eigenfunctions, octahedral unfolding to {side}×{side}, per-vertex \
+         GC/CF/WKS binned by area; {gi_s:.1} s per shape; spherical maps with {:.2} % flipped \
+         faces and mean |ln area ratio| {gi_dist:.2}), trained and scored exactly like the GW \
+         images. Sinha et al. (2016) use an exact authalic map, augment over rotations and use \
+         other features, so this row is an analogue, not their published system:\n",
+        100.0 * gi_flipped
     )
     .ok();
     md.push_str(&md_rows);
@@ -1233,11 +1309,11 @@ fn fig5_8(args: &[&str]) -> R<()> {
     let ToscaRun {
         ds,
         labels,
+        items,
         shapes,
         split: sp,
         model,
         report: rep,
-        ..
     } = tosca_trained("fig5.8", points, side, epochs, siamese_epochs)?;
     let all_refs: Vec<&PreparedShape> = shapes.iter().collect();
     let n = shapes.len();
@@ -1263,6 +1339,14 @@ fn fig5_8(args: &[&str]) -> R<()> {
     };
     let (x_grid, dim) = flat(&grid_layer)?;
     let (x_learned, _) = flat(&learned_layer)?;
+    // Geometry images (the thesis's left panel), same features and standardization.
+    eprintln!("fig5.8: geometry images of {n} shapes");
+    let (mut gi, _, _, _) = geometry_images(&items, side)?;
+    for m in &mut gi {
+        model.standardizer.apply(m);
+    }
+    let gi_refs: Vec<&Mat<f64>> = gi.iter().collect();
+    let x_gi = noniso_gwcnn::pipeline::pack_images(&gi_refs);
     let pred = noniso_gwcnn::pipeline::predict(&model, &all_refs, &|_, _| {}).map_err(s)?;
     let all: Vec<usize> = (0..n).collect();
     let sc = score(&pred, &labels, &sp.test, &all);
@@ -1272,6 +1356,7 @@ fn fig5_8(args: &[&str]) -> R<()> {
     let mut panels = Vec::new();
     let mut rows = Vec::new();
     for (label, x, d) in [
+        ("geometry images (our GI baseline)", &x_gi, dim),
         ("GW images, grid metric D0", &x_grid, dim),
         ("GW images, learned metric D0", &x_learned, dim),
         (
@@ -1298,7 +1383,7 @@ fn fig5_8(args: &[&str]) -> R<()> {
     let refs: Vec<&Image> = panels.iter().collect();
     std::fs::create_dir_all(figures()).map_err(s)?;
     let gap = Image::new(12, 360, [255, 255, 255]);
-    let spaced = [refs[0], &gap, refs[1], &gap, refs[2]];
+    let spaced = [refs[0], &gap, refs[1], &gap, refs[2], &gap, refs[3]];
     Image::hstack(&spaced, [255, 255, 255])
         .write_png(figures().join("fig5_8_tsne.png"))
         .map_err(s)?;
@@ -1306,8 +1391,9 @@ fn fig5_8(args: &[&str]) -> R<()> {
         md,
         "`cargo xtask repro fig5.8 --points {points} --side {side} --siamese-epochs \
          {siamese_epochs} --epochs {epochs}` ({:.0} s). The thesis embeds SHREC'11 (not \
-         available here) and compares Geometry Images (not implemented) with GW images before \
-         and after metric learning. Here: the 100 labelled TOSCA shapes (11 classes), GC/CF/WKS \
+         available here) and compares Geometry Images with GW images before and after metric \
+         learning; our geometry images are the baseline of the table5 section \
+         (crates/gwcnn/src/geometry_image.rs), with the same features and standardization. Here: the 100 labelled TOSCA shapes (11 classes), GC/CF/WKS \
          at {points} points, a {side}×{side} distorted grid, D0 learned by the Siamese loss \
          (5.3) on a 50 % stratified split ({} shapes; margin {:.3}, training loss {:.3} → \
          {:.3}), exact t-SNE (perplexity 10, 1000 iterations, our implementation). Each dot is \

@@ -110,7 +110,94 @@ pub fn entries() -> Vec<Entry> {
             quick: true,
             run: gw_tosca_classify_small,
         },
+        Entry {
+            name: "gwcnn.geometry_images_tosca",
+            quick: true,
+            run: geometry_images_tosca,
+        },
     ]
+}
+
+/// Geometry images (the GI baseline) of two poses of three TOSCA classes and of victoria10
+/// (which has three holes): spherical-map quality, and whether same-class images are closer
+/// than different-class ones (features standardized over these shapes).
+fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_geometry_image};
+    use rayon::prelude::*;
+    let t = Instant::now();
+    let names = [
+        ("cat0", 0),
+        ("cat1", 0),
+        ("david0", 1),
+        ("david1", 1),
+        ("horse0", 2),
+        ("horse5", 2),
+        ("victoria10", 3),
+    ];
+    let o = GeometryImageOptions::default();
+    let out: Vec<(faer::Mat<f64>, f64, f64)> = names
+        .par_iter()
+        .map(|(n, _)| -> Result<_, String> {
+            let m = load(root, &format!("tosca_iso_5k/vtx_5k/{n}.off"))?;
+            let f = noniso_gw::vertex_features(&m, &noniso_gw::FeatureOptions::default())
+                .map_err(|e| format!("{n}: {e}"))?;
+            let (img, map) = mesh_geometry_image(&m, &f, &o).map_err(|e| format!("{n}: {e}"))?;
+            Ok((
+                img,
+                map.flipped_faces as f64 / m.n_faces() as f64,
+                map.area_distortion,
+            ))
+        })
+        .collect::<Result<_, _>>()?;
+    let worst_flip = out.iter().map(|x| x.1).fold(0.0, f64::max);
+    let worst_dist = out.iter().map(|x| x.2).fold(0.0, f64::max);
+    // Standardize each channel over the six posed shapes, then compare images.
+    let imgs: Vec<&faer::Mat<f64>> = out[..6].iter().map(|x| &x.0).collect();
+    let (np, k) = (imgs[0].nrows(), imgs[0].ncols());
+    let mut z: Vec<Vec<f64>> = imgs.iter().map(|_| vec![0.0; np * k]).collect();
+    for c in 0..k {
+        let vals: Vec<f64> = imgs
+            .iter()
+            .flat_map(|m| (0..np).map(move |p| m[(p, c)]))
+            .collect();
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64)
+            .sqrt()
+            .max(1e-300);
+        for (zi, m) in z.iter_mut().zip(&imgs) {
+            for p in 0..np {
+                zi[c * np + p] = (m[(p, c)] - mean) / sd;
+            }
+        }
+    }
+    let d = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (mut within, mut between, mut nw, mut nb) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..6 {
+        for j in i + 1..6 {
+            if names[i].1 == names[j].1 {
+                within += d(&z[i], &z[j]);
+                nw += 1.0;
+            } else {
+                between += d(&z[i], &z[j]);
+                nb += 1.0;
+            }
+        }
+    }
+    Ok(vec![
+        Figure::accuracy("max_flipped_face_fraction", worst_flip),
+        Figure::accuracy("max_area_distortion", worst_dist),
+        Figure::accuracy(
+            "within_over_between_class_distance",
+            (within / nw) / (between / nb),
+        ),
+        Figure::timing("pipeline_s", t.elapsed().as_secs_f64()),
+    ])
 }
 
 /// GWCNN end to end on a small TOSCA subset: 4 classes × 4 shapes (the first of each class in

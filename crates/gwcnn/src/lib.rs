@@ -9,6 +9,7 @@
 pub mod cnn;
 pub mod dataset;
 pub mod error;
+pub mod geometry_image;
 pub mod metrics;
 pub mod pipeline;
 
