@@ -35,7 +35,7 @@
 
 use faer::{Mat, Par};
 use noniso_mesh::TriMesh;
-use noniso_mesh::geometry::{corner_cotangents, cross, dot, norm, normalize, sub};
+use noniso_mesh::geometry::{cross, dot, edge_cotan_weights, norm, normalize, sub};
 use noniso_spectral::factor::{SparseCholesky, SymbolicPattern};
 use noniso_spectral::{EigenOptions, LaplaceBasis};
 
@@ -150,20 +150,21 @@ pub fn tutte_sphere(mesh: &TriMesh) -> Result<Vec<[f64; 3]>> {
         .max_by(|&a, &b| areas[a].total_cmp(&areas[b]))
         .expect("a closed mesh has faces");
     let bnd = faces[punct].map(|x| x as usize);
-    // Edge weights: half cotangents per incident face, summed, clamped positive.
-    let cots = corner_cotangents(mesh);
-    // BTreeMap: a fixed summation order, so the embedding is bitwise reproducible.
-    let mut w: std::collections::BTreeMap<(usize, usize), f64> = std::collections::BTreeMap::new();
-    for (f, t) in faces.iter().enumerate() {
-        for c in 0..3 {
-            let (i, j) = (t[(c + 1) % 3] as usize, t[(c + 2) % 3] as usize);
-            let key = (i.min(j), i.max(j));
-            let ct = cots[f][c];
-            *w.entry(key).or_insert(0.0) += 0.5 * if ct.is_finite() { ct } else { 0.0 };
-        }
-    }
+    // Edge weights (cot α + cot β)/2, clamped positive below; edges in topology order, so
+    // the sums below have a fixed order and the embedding is bitwise reproducible.
+    let edges = &mesh.topology().edges;
+    let w: Vec<((usize, usize), f64)> = edges
+        .iter()
+        .zip(edge_cotan_weights(mesh))
+        .map(|(e, x)| {
+            (
+                (e[0] as usize, e[1] as usize),
+                if x.is_finite() { x } else { 0.0 },
+            )
+        })
+        .collect();
     // Clamp floor relative to the median |w| (robust to needle faces' huge cotangents).
-    let mut mags: Vec<f64> = w.values().map(|x| x.abs()).collect();
+    let mut mags: Vec<f64> = w.iter().map(|(_, x)| x.abs()).collect();
     mags.sort_by(f64::total_cmp);
     let median = mags.get(mags.len() / 2).copied().unwrap_or(1.0);
     let floor = 1e-3 * median.max(f64::MIN_POSITIVE);
@@ -184,7 +185,7 @@ pub fn tutte_sphere(mesh: &TriMesh) -> Result<Vec<[f64; 3]>> {
     let mut diag = vec![0.0; m];
     let mut trip: Vec<faer::sparse::Triplet<usize, usize, f64>> = Vec::with_capacity(2 * w.len());
     let mut rhs = Mat::<f64>::zeros(m, 2);
-    for (&(i, j), &x) in &w {
+    for &((i, j), x) in &w {
         let x = x.max(floor);
         let (bi, bj) = (idx[i], idx[j]);
         if bi != usize::MAX {
