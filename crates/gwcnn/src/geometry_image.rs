@@ -32,6 +32,18 @@
 //!    a pixel holds the area-weighted mean of the features of the vertices falling into it,
 //!    or, if none does, the features of the vertex nearest (on the sphere) to the pixel
 //!    centre's preimage ([`octahedral_point`]).
+//!
+//! # Example
+//! ```
+//! use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_geometry_image};
+//! // An elongated ellipsoid with its height as the one feature channel.
+//! let mesh = noniso_mesh::fixtures::ellipsoid(3, [3.0, 1.0, 1.0]);
+//! let height: Vec<f64> = mesh.vertices().iter().map(|p| p[2]).collect();
+//! let (image, map) = mesh_geometry_image(&mesh, &[height], &GeometryImageOptions::default())?;
+//! assert_eq!((image.nrows(), image.ncols()), (32 * 32, 1)); // pixel row·32 + col, channel
+//! assert!(map.area_distortion < 0.3); // mean |ln area ratio| per face
+//! # Ok::<(), noniso_gwcnn::CnnError>(())
+//! ```
 
 use faer::{Mat, Par};
 use noniso_mesh::TriMesh;
