@@ -170,29 +170,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let plan = js["plan_l1_diff"].as_f64().unwrap_or(f64::NAN);
         let ours_t = median(&times);
         // The 2(I + 1) dense products D0 π Dᵀ both implementations must form (faer here).
-        let mut tmp = Mat::<f64>::zeros(n, n);
-        let mut x = Mat::<f64>::zeros(n, n);
-        let t = Instant::now();
-        for _ in 0..=iters {
-            let par = faer::get_global_parallelism();
-            faer::linalg::matmul::matmul(
-                tmp.as_mut(),
-                faer::Accum::Replace,
-                d0.as_ref(),
-                res.gamma.as_ref(),
+        let gemm_t = (iters + 1) as f64
+            * pair_time(
+                &d0,
+                &res.gamma,
+                &d,
                 1.0,
-                par,
+                faer::get_global_parallelism(),
+                iters + 1,
             );
-            faer::linalg::matmul::matmul(
-                x.as_mut(),
-                faer::Accum::Replace,
-                tmp.as_ref(),
-                d.as_ref(),
-                1.0,
-                par,
-            );
-        }
-        let gemm_t = t.elapsed().as_secs_f64();
         println!(
             "{:>6} {:>6} | {:>10.4} {:>10.4} {:>6.1}x | {:>13.9} {:>13.9} {:>9.2e} | {:>9.2e} {:>7} | {:>9.4}",
             n,
@@ -262,8 +248,9 @@ fn layer_workload(
         "alpha", "solver", "time [s]", "POT/ours", "GW objective", "rel diff", "plan L1", "sweeps"
     );
     // The dense-product floor: every outer iteration of Alg. C.1 (ours and POT's) needs the
-    // pair D0[μ0]·Γ·[μ]Dᵀ (two n³ products), plus one for the start. Measured here on the
-    // workload's own matrices, faer in f32 (our cheapest product) and numpy in f64 (POT's).
+    // pair D0[μ0]·Γ·[μ]Dᵀ (two n³ products), plus one for the start. faer runs on the
+    // workload's own matrices in f32 (our cheapest product) and f64, numpy (POT's BLAS) on
+    // random ones of the same shapes (GEMM time does not depend on the values).
     let floor = gemm_floor(&d0, &s.d, iters + 1)?;
     println!(
         "  dense-product floor for {} product pairs: noniso (faer, f32) {:.3} s ({:.0} GFLOP/s), faer f64 {:.3} s ({:.0} GFLOP/s); POT (numpy/OpenBLAS, f64) {:.3} s ({:.0} GFLOP/s), numpy f32 {:.3} s",
@@ -403,6 +390,41 @@ fn layer_workload(
     Ok(())
 }
 
+/// Median time of one product pair (a·g)·b over `reps` runs.
+fn pair_time<T: faer::traits::ComplexField + Copy>(
+    a: &Mat<T>,
+    g: &Mat<T>,
+    b: &Mat<T>,
+    one: T,
+    par: faer::Par,
+    reps: usize,
+) -> f64 {
+    let mut tmp = Mat::<T>::zeros(a.nrows(), g.ncols());
+    let mut out = Mat::<T>::zeros(a.nrows(), b.ncols());
+    let mut ts = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let t = Instant::now();
+        faer::linalg::matmul::matmul(
+            tmp.as_mut(),
+            faer::Accum::Replace,
+            a.as_ref(),
+            g.as_ref(),
+            one,
+            par,
+        );
+        faer::linalg::matmul::matmul(
+            out.as_mut(),
+            faer::Accum::Replace,
+            tmp.as_ref(),
+            b.as_ref(),
+            one,
+            par,
+        );
+        ts.push(t.elapsed().as_secs_f64());
+    }
+    median(&ts)
+}
+
 /// Times of `pairs` product pairs D0[μ0]·Γ·[μ]Dᵀ (medians of 7 single pairs, scaled).
 struct GemmFloor {
     pairs: usize,
@@ -420,46 +442,12 @@ impl GemmFloor {
 }
 
 fn gemm_floor(d0: &Mat<f64>, d: &Mat<f64>, pairs: usize) -> Result<GemmFloor, String> {
-    use faer::linalg::matmul::matmul;
     let (n0, n) = (d0.nrows(), d.nrows());
     // Any strictly positive plan of the right shape: GEMM time does not depend on the values
     // (no subnormals here).
     let gamma = Mat::<f64>::from_fn(n0, n, |i, k| 1.0 + ((i * 31 + k * 17) % 101) as f64 / 101.0);
     let par = faer::get_global_parallelism();
     let reps = 7;
-    fn pair_time<T: faer::traits::ComplexField + Copy>(
-        a: &Mat<T>,
-        g: &Mat<T>,
-        b: &Mat<T>,
-        one: T,
-        par: faer::Par,
-        reps: usize,
-    ) -> f64 {
-        let mut tmp = Mat::<T>::zeros(a.nrows(), g.ncols());
-        let mut out = Mat::<T>::zeros(a.nrows(), b.ncols());
-        let mut ts = Vec::with_capacity(reps);
-        for _ in 0..reps {
-            let t = Instant::now();
-            matmul(
-                tmp.as_mut(),
-                faer::Accum::Replace,
-                a.as_ref(),
-                g.as_ref(),
-                one,
-                par,
-            );
-            matmul(
-                out.as_mut(),
-                faer::Accum::Replace,
-                tmp.as_ref(),
-                b.as_ref(),
-                one,
-                par,
-            );
-            ts.push(t.elapsed().as_secs_f64());
-        }
-        median(&ts)
-    }
     let ours_f64 = pair_time(d0, &gamma, d, 1.0, par, reps);
     let cast = |m: &Mat<f64>| Mat::<f32>::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] as f32);
     let ours_f32 = pair_time(&cast(d0), &cast(&gamma), &cast(d), 1.0f32, par, reps);

@@ -668,7 +668,7 @@ struct Config {
 /// Raw-feature geometry images (GC, CF, WKS per vertex) of every shape, seconds per shape,
 /// mean flipped-face fraction and mean area distortion of the spherical maps.
 fn geometry_images(items: &[ShapeItem], side: usize) -> R<(Vec<Mat<f64>>, f64, f64, f64)> {
-    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_geometry_image};
+    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_feature_image};
     let t = Instant::now();
     let mut o = GeometryImageOptions::default();
     o.side = side;
@@ -677,9 +677,7 @@ fn geometry_images(items: &[ShapeItem], side: usize) -> R<(Vec<Mat<f64>>, f64, f
         .par_iter()
         .map(|(path, _)| -> R<(Mat<f64>, f64, f64)> {
             let mesh = read_mesh(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            let feats = noniso_gw::vertex_features(&mesh, &noniso_gw::FeatureOptions::default())
-                .map_err(s)?;
-            let (img, map) = mesh_geometry_image(&mesh, &feats, &o)
+            let (img, map) = mesh_feature_image(&mesh, &noniso_gw::FeatureOptions::default(), &o)
                 .map_err(|e| format!("{}: {e}", path.display()))?;
             let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if d.is_multiple_of(20) || d == items.len() {

@@ -122,7 +122,7 @@ pub fn entries() -> Vec<Entry> {
 /// (which has three holes): spherical-map quality, and whether same-class images are closer
 /// than different-class ones (features standardized over these shapes).
 fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_geometry_image};
+    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_feature_image};
     use rayon::prelude::*;
     let t = Instant::now();
     let names = [
@@ -139,9 +139,8 @@ fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
         .par_iter()
         .map(|(n, _)| -> Result<_, String> {
             let m = load(root, &format!("tosca_iso_5k/vtx_5k/{n}.off"))?;
-            let f = noniso_gw::vertex_features(&m, &noniso_gw::FeatureOptions::default())
+            let (img, map) = mesh_feature_image(&m, &noniso_gw::FeatureOptions::default(), &o)
                 .map_err(|e| format!("{n}: {e}"))?;
-            let (img, map) = mesh_geometry_image(&m, &f, &o).map_err(|e| format!("{n}: {e}"))?;
             Ok((
                 img,
                 map.flipped_faces as f64 / m.n_faces() as f64,
@@ -152,24 +151,16 @@ fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
     let worst_flip = out.iter().map(|x| x.1).fold(0.0, f64::max);
     let worst_dist = out.iter().map(|x| x.2).fold(0.0, f64::max);
     // Standardize each channel over the six posed shapes, then compare images.
-    let imgs: Vec<&faer::Mat<f64>> = out[..6].iter().map(|x| &x.0).collect();
-    let (np, k) = (imgs[0].nrows(), imgs[0].ncols());
-    let mut z: Vec<Vec<f64>> = imgs.iter().map(|_| vec![0.0; np * k]).collect();
-    for c in 0..k {
-        let vals: Vec<f64> = imgs
-            .iter()
-            .flat_map(|m| (0..np).map(move |p| m[(p, c)]))
-            .collect();
-        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-        let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64)
-            .sqrt()
-            .max(1e-300);
-        for (zi, m) in z.iter_mut().zip(&imgs) {
-            for p in 0..np {
-                zi[c * np + p] = (m[(p, c)] - mean) / sd;
-            }
-        }
-    }
+    let mut imgs: Vec<faer::Mat<f64>> = out[..6].iter().map(|x| x.0.clone()).collect();
+    noniso_gw::standardize_features(&mut imgs);
+    let z: Vec<Vec<f64>> = imgs
+        .iter()
+        .map(|m| {
+            (0..m.ncols())
+                .flat_map(|c| (0..m.nrows()).map(move |p| m[(p, c)]))
+                .collect()
+        })
+        .collect();
     let d = |a: &[f64], b: &[f64]| {
         a.iter()
             .zip(b)

@@ -632,6 +632,20 @@ pub fn mesh_geometry_image(
     Ok((img, map))
 }
 
+/// [`mesh_geometry_image`] of the mesh's own per-vertex features ([`noniso_gw::vertex_features`]:
+/// GC, CF, WKS by default), the input the GI rows of the table5 reproduction use.
+///
+/// # Errors
+/// Feature errors and those of [`mesh_geometry_image`].
+pub fn mesh_feature_image(
+    mesh: &TriMesh,
+    features: &noniso_gw::FeatureOptions,
+    o: &GeometryImageOptions,
+) -> Result<(Mat<f64>, SphericalMap)> {
+    let f = noniso_gw::vertex_features(mesh, features)?;
+    mesh_geometry_image(mesh, &f, o)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
