@@ -4,6 +4,10 @@
 //! WKS features, optionally learns the grid metric D0 with the Siamese hinge loss (§5.3), maps
 //! every shape to a k-channel 32 × 32 image and trains the CNN; the model (.npz) records the
 //! training shapes, so `eval` scores the held-out ones (accuracy, retrieval mAP).
+//!
+//! `--representation gi` trains the same CNN on geometry images instead (the GI baseline of
+//! Table 5.1, `noniso_gwcnn::geometry_image`): per-vertex features of genus-0 meshes on an
+//! oriented spherical parametrization; no sampling and no metric learning.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,10 +15,12 @@ use std::time::Instant;
 
 use noniso_gw::{Feature, SamplingOptions};
 use noniso_gwcnn::dataset::{Dataset, stratified_split};
+use noniso_gwcnn::geometry_image::GeometryImageOptions;
 use noniso_gwcnn::metrics::confusion;
 use noniso_gwcnn::pipeline::{
-    DistanceKind, GridKind, GwcnnModel, GwcnnOptions, MetricLearning, PrepOptions, PreparedShape,
-    Stage, predict, prepare_shapes, score, train_gwcnn,
+    DistanceKind, GeometryImageShape, GridKind, GwcnnModel, GwcnnOptions, MetricLearning,
+    PrepOptions, PreparedShape, Representation, Stage, predict, predict_geometry_images,
+    prepare_geometry_images, prepare_shapes, score, train_geometry_images, train_gwcnn,
 };
 use serde_json::json;
 
@@ -70,6 +76,10 @@ pub struct TrainArgs {
     /// Output model (.npz).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Image representation: gw (GW images through the metric alignment layer, §5.2) or gi
+    /// (geometry images of genus-0 meshes, Table 5.1's baseline).
+    #[arg(long, default_value = "gw")]
+    pub representation: String,
     /// Fraction of each class used for training (stratified; the rest is held out for eval).
     /// 1 = train on every shape.
     #[arg(long, default_value_t = 0.5)]
@@ -77,26 +87,28 @@ pub struct TrainArgs {
     /// Seed of the split and of the training (point sampling always uses seed 0, as `eval` does).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Points sampled per shape (§5.2.2: about 1000).
+    /// Points sampled per shape (§5.2.2: about 1000; GW only).
     #[arg(long, default_value_t = 1000)]
     pub points: usize,
     /// Point features, comma separated, from gc (Gaussian curvature), cf (conformal factor),
     /// wks (first WKS entry) (§5.4: all three).
     #[arg(long, default_value = "gc,cf,wks")]
     pub features: String,
-    /// Distances between samples: geodesic (5-NN Dijkstra, §5.2.2) or euclidean.
+    /// Distances between samples: geodesic (5-NN Dijkstra, §5.2.2) or euclidean (GW only).
     #[arg(long, default_value = "geodesic")]
     pub distance: String,
     /// Common domain: distorted (α_x = 1.1, α_y = 1.2, §5.3) or augmented (plain grid with
-    /// dihedral augmentation, Table 5.2).
+    /// dihedral augmentation, Table 5.2). With gi: augmented = train with the dihedral
+    /// augmentation, distorted = without.
     #[arg(long, default_value = "distorted")]
     pub grid: String,
-    /// Grid side √n0 (§5.2.2: 32).
+    /// Grid (image) side √n0 (§5.2.2: 32).
     #[arg(long, default_value_t = 32)]
     pub side: usize,
-    /// Siamese metric-learning epochs (§5.4: 100); 0 = keep the grid metric.
-    #[arg(long, default_value_t = 100)]
-    pub siamese_epochs: usize,
+    /// Siamese metric-learning epochs (§5.4: 100); 0 = keep the grid metric. [default: 100
+    /// for gw; gi has no metric to learn]
+    #[arg(long)]
+    pub siamese_epochs: Option<usize>,
     /// Hinge margin m of (5.3); default: the mean image distance between classes.
     #[arg(long)]
     pub margin: Option<f64>,
@@ -165,10 +177,59 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     }
 }
 
+fn parse_representation(s: &str) -> Result<Representation, CliError> {
+    match s {
+        "gw" => Ok(Representation::Gw),
+        "gi" => Ok(Representation::GeometryImage),
+        o => Err(format!("--representation: `{o}` (use gw or gi)").into()),
+    }
+}
+
+fn hidden_or(quiet: bool, len: usize, what: &'static str) -> indicatif::ProgressBar {
+    if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress(len as u64, what)
+    }
+}
+
+/// Geometry images of the shapes `idx` of a dataset, with a progress bar.
+fn prepare_gi(
+    ds: &Dataset,
+    idx: &[usize],
+    model_features: &noniso_gw::FeatureOptions,
+    side: usize,
+    repair: bool,
+    quiet: bool,
+) -> Result<Vec<GeometryImageShape>, CliError> {
+    let items: Vec<(PathBuf, String)> = idx
+        .iter()
+        .map(|&i| (ds.shapes[i].path.clone(), ds.shapes[i].name.clone()))
+        .collect();
+    let mut gi = GeometryImageOptions::default();
+    gi.side = side;
+    let pb = hidden_or(quiet, items.len(), "geometry images");
+    let out = prepare_geometry_images(&items, model_features, &gi, repair, &|d, _| {
+        pb.set_position(d as u64)
+    })?;
+    pb.finish_and_clear();
+    Ok(out)
+}
+
+/// Mean and maximum of a list (JSON object).
+fn mean_max(v: impl Iterator<Item = f64> + Clone) -> serde_json::Value {
+    let n = v.clone().count().max(1) as f64;
+    json!({
+        "mean": v.clone().sum::<f64>() / n,
+        "max": v.fold(0.0f64, f64::max),
+    })
+}
+
 fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     let t0 = Instant::now();
     let ds = a.data.dataset()?;
     let labels = ds.labels();
+    let representation = parse_representation(&a.representation)?;
     let features = parse_features(&a.features)?;
     let distance = match a.distance.as_str() {
         "geodesic" => DistanceKind::Geodesic,
@@ -183,27 +244,29 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     if a.points < 2 {
         return Err(format!("--points must be at least 2, got {}", a.points).into());
     }
+    let siamese_epochs = match (representation, a.siamese_epochs) {
+        (Representation::Gw, e) => e.unwrap_or(100),
+        (Representation::GeometryImage, None | Some(0)) => 0,
+        (Representation::GeometryImage, Some(e)) => {
+            return Err(format!(
+                "--siamese-epochs {e}: metric learning learns the GW grid metric D0; \
+                 geometry images (--representation gi) have none"
+            )
+            .into());
+        }
+    };
     let split_train: Vec<usize> = if a.train_fraction >= 1.0 {
         (0..ds.shapes.len()).collect()
     } else {
         stratified_split(&labels, a.train_fraction, a.seed)?.train
     };
-    let mut prep = PrepOptions::default();
-    prep.sampling = SamplingOptions::with_n(a.points);
-    prep.features.features = features.clone();
-    prep.distance = distance;
-    prep.repair = a.data.repair;
     let quiet = a.data.json;
-    let tp = Instant::now();
-    let shapes = prepare(&ds, &split_train, &prep, quiet)?;
-    let prep_s = tp.elapsed().as_secs_f64();
-    let refs: Vec<&PreparedShape> = shapes.iter().collect();
     let train_labels: Vec<usize> = split_train.iter().map(|&i| labels[i]).collect();
     let mut o = GwcnnOptions::default();
     o.grid = grid;
     o.side = a.side;
-    o.metric_learning = (a.siamese_epochs > 0).then_some(MetricLearning {
-        epochs: a.siamese_epochs,
+    o.metric_learning = (siamese_epochs > 0).then_some(MetricLearning {
+        epochs: siamese_epochs,
         margin: a.margin,
         learning_rate: a.siamese_lr,
         seed: a.seed,
@@ -214,42 +277,70 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     o.train.learning_rate = a.lr;
     o.train.seed = a.seed;
     let names: Vec<String> = features.iter().map(|f| f.name().to_string()).collect();
-    let pb_s = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        progress(a.siamese_epochs as u64, "metric")
+    // Check the architecture against --side now, not after minutes of preprocessing.
+    let mut cfg = o.cnn.clone();
+    cfg.in_channels = names.len();
+    cfg.side = a.side;
+    cfg.num_classes = ds.classes.len();
+    noniso_gwcnn::cnn::Cnn::new(cfg)
+        .map_err(|e| -> CliError { format!("--side {}: {e}", a.side).into() })?;
+    let pb_s = hidden_or(quiet, siamese_epochs, "metric");
+    let pb_c = hidden_or(quiet, a.epochs, "classifier");
+    let mut on_stage = |s| match s {
+        Stage::Mapping(..) => {}
+        Stage::Siamese(e, _, l) => {
+            pb_s.set_position(e as u64 + 1);
+            pb_s.set_message(format!("loss {l:.3}"));
+        }
+        Stage::Classifier(e, _, l, acc) => {
+            pb_c.set_position(e as u64 + 1);
+            pb_c.set_message(format!("{l:.3} / {acc:.2}"));
+        }
     };
-    let pb_c = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        progress(a.epochs as u64, "classifier")
+    let tp = Instant::now();
+    let (model, report, prep_s, gi_quality) = match representation {
+        Representation::Gw => {
+            let mut prep = PrepOptions::default();
+            prep.sampling = SamplingOptions::with_n(a.points);
+            prep.features.features = features.clone();
+            prep.distance = distance;
+            prep.repair = a.data.repair;
+            let shapes = prepare(&ds, &split_train, &prep, quiet)?;
+            let prep_s = tp.elapsed().as_secs_f64();
+            let refs: Vec<&PreparedShape> = shapes.iter().collect();
+            let (m, r) = train_gwcnn(&refs, &train_labels, &ds.classes, &names, &o, &mut on_stage)?;
+            (m, r, prep_s, None)
+        }
+        Representation::GeometryImage => {
+            let mut fo = noniso_gw::FeatureOptions::default();
+            fo.features = features.clone();
+            let shapes = prepare_gi(&ds, &split_train, &fo, a.side, a.data.repair, quiet)?;
+            let prep_s = tp.elapsed().as_secs_f64();
+            let refs: Vec<&GeometryImageShape> = shapes.iter().collect();
+            let (m, r) = train_geometry_images(
+                &refs,
+                &train_labels,
+                &ds.classes,
+                &names,
+                &o,
+                &mut on_stage,
+            )?;
+            let q = json!({
+                "flipped_faces_fraction": mean_max(shapes.iter().map(|s| s.flipped_fraction)),
+                "area_distortion": mean_max(shapes.iter().map(|s| s.area_distortion)),
+            });
+            (m, r, prep_s, Some(q))
+        }
     };
-    let (model, report) =
-        train_gwcnn(
-            &refs,
-            &train_labels,
-            &ds.classes,
-            &names,
-            &o,
-            &mut |s| match s {
-                Stage::Mapping(..) => {}
-                Stage::Siamese(e, _, l) => {
-                    pb_s.set_position(e as u64 + 1);
-                    pb_s.set_message(format!("loss {l:.3}"));
-                }
-                Stage::Classifier(e, _, l, acc) => {
-                    pb_c.set_position(e as u64 + 1);
-                    pb_c.set_message(format!("{l:.3} / {acc:.2}"));
-                }
-            },
-        )?;
     pb_s.finish_and_clear();
     pb_c.finish_and_clear();
     model.save(&a.output)?;
     let total = t0.elapsed().as_secs_f64();
     if a.data.json {
+        let gw_only = representation == Representation::Gw;
         print_json(&json!({
             "command": "classify train",
+            "representation": representation.name(),
             "dataset": {
                 "dir": a.data.dataset_dir,
                 "shapes": ds.shapes.len(),
@@ -258,11 +349,12 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             },
             "train_shapes": model.train_names.len(),
             "features": names,
-            "points": a.points,
-            "distance": a.distance,
+            "points": gw_only.then_some(a.points),
+            "distance": gw_only.then_some(&a.distance),
             "grid": { "kind": a.grid, "side": a.side },
+            "geometry_images": gi_quality,
             "metric_learning": {
-                "epochs": a.siamese_epochs,
+                "epochs": siamese_epochs,
                 "margin": report.margin,
                 "losses": report.siamese_losses,
                 "kept_epoch": report.siamese_kept_epoch,
@@ -284,10 +376,11 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
         }));
     } else {
         println!(
-            "trained on {} of {} shapes ({} classes); final training loss {:.4}, accuracy {:.3}; model {} ({:.1} s)",
+            "trained on {} of {} shapes ({} classes, {} images); final training loss {:.4}, accuracy {:.3}; model {} ({:.1} s)",
             model.train_names.len(),
             ds.shapes.len(),
             ds.classes.len(),
+            representation.name(),
             report.cnn.epoch_loss.last().copied().unwrap_or(f64::NAN),
             report
                 .cnn
@@ -336,22 +429,29 @@ fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
     if test.is_empty() {
         return Err("no test shapes: every shape of the dataset was used for training (pass --all to score them anyway)".into());
     }
-    let mut prep = PrepOptions::default();
-    prep.sampling = SamplingOptions::with_n(model.points);
-    prep.features = model.feature_options()?;
-    prep.distance = model.distance;
-    prep.repair = a.data.repair;
     let quiet = a.data.json;
     // Retrieval ranks every shape of the dataset, so all of them are mapped.
-    let shapes = prepare(&ds, &all, &prep, quiet)?;
-    let refs: Vec<&PreparedShape> = shapes.iter().collect();
-    let pb = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        progress(refs.len() as u64, "mapping")
+    let pred = match model.representation {
+        Representation::Gw => {
+            let mut prep = PrepOptions::default();
+            prep.sampling = SamplingOptions::with_n(model.points);
+            prep.features = model.feature_options()?;
+            prep.distance = model.distance;
+            prep.repair = a.data.repair;
+            let shapes = prepare(&ds, &all, &prep, quiet)?;
+            let refs: Vec<&PreparedShape> = shapes.iter().collect();
+            let pb = hidden_or(quiet, refs.len(), "mapping");
+            let pred = predict(&model, &refs, &|d, _| pb.set_position(d as u64))?;
+            pb.finish_and_clear();
+            pred
+        }
+        Representation::GeometryImage => {
+            let fo = model.feature_options()?;
+            let shapes = prepare_gi(&ds, &all, &fo, model.side, a.data.repair, quiet)?;
+            let refs: Vec<&GeometryImageShape> = shapes.iter().collect();
+            predict_geometry_images(&model, &refs)?
+        }
     };
-    let pred = predict(&model, &refs, &|d, _| pb.set_position(d as u64))?;
-    pb.finish_and_clear();
     let sc = score(&pred, &labels, &test, &all);
     let tp: Vec<usize> = test.iter().map(|&i| pred.classes[i]).collect();
     let tt: Vec<usize> = test.iter().map(|&i| labels[i]).collect();
@@ -371,6 +471,7 @@ fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
         print_json(&json!({
             "command": "classify eval",
             "model": a.model,
+            "representation": model.representation.name(),
             "classes": model.classes,
             "n_test": sc.n_test,
             "accuracy": sc.accuracy,

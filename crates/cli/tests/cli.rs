@@ -288,3 +288,105 @@ fn classify_train_then_eval_on_a_fixture_dataset() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("labels.txt"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn classify_with_geometry_images_trains_evaluates_and_refuses_a_torus() {
+    let dir = std::env::temp_dir().join(format!("noniso-cli-classify-gi-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut labels = String::new();
+    for (i, (mesh, class)) in [
+        ("ellipsoid.off", "long"),
+        ("ellipsoid.off", "long"),
+        ("ellipsoid.off", "long"),
+        ("ellipsoid.off", "long"),
+        ("bumpy_sphere.off", "bumpy"),
+        ("bumpy_sphere.off", "bumpy"),
+        ("bumpy_sphere.off", "bumpy"),
+        ("bumpy_sphere.off", "bumpy"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let name = format!("s{i}.off");
+        std::fs::copy(fixture(mesh), dir.join(&name)).unwrap();
+        labels.push_str(&format!("{name} {class}\n"));
+    }
+    std::fs::write(dir.join("labels.txt"), &labels).unwrap();
+    let model = dir.join("gi.npz");
+    let v = json(
+        &bin()
+            .args(["classify", "train"])
+            .arg(&dir)
+            .args(["-o"])
+            .arg(&model)
+            .args([
+                "--representation",
+                "gi",
+                "--side",
+                "16",
+                "--epochs",
+                "20",
+                "--json",
+            ])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["representation"], "gi");
+    assert_eq!(v["train_shapes"], 4);
+    assert!(v["points"].is_null() && v["metric_learning"]["epochs"] == 0);
+    let flipped = &v["geometry_images"]["flipped_faces_fraction"];
+    assert!(flipped["max"].as_f64().unwrap() < 0.05, "{flipped}");
+    assert!(
+        v["geometry_images"]["area_distortion"]["mean"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    let e = json(
+        &bin()
+            .args(["classify", "eval"])
+            .arg(&dir)
+            .args(["--model"])
+            .arg(&model)
+            .arg("--json")
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(e["representation"], "gi");
+    assert_eq!(e["n_test"], 4);
+    // The two classes are copies of two meshes: the held-out copies have the training images.
+    assert_eq!(e["accuracy"].as_f64().unwrap(), 1.0);
+    let out = bin()
+        .args(["classify", "train"])
+        .arg(&dir)
+        .args([
+            "-o",
+            "/dev/null",
+            "--representation",
+            "gi",
+            "--siamese-epochs",
+            "5",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("metric learning"));
+    std::fs::copy(fixture("torus.off"), dir.join("s7.off")).unwrap();
+    let out = bin()
+        .args(["classify", "train"])
+        .arg(&dir)
+        .args([
+            "-o",
+            "/dev/null",
+            "--representation",
+            "gi",
+            "--train-fraction",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("s7.off") && err.contains("genus-0"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

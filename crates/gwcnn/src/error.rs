@@ -50,6 +50,14 @@ pub enum CnnError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// An error while processing one input file (the file is named, the cause kept).
+    #[error("{path}: {source}")]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong with it.
+        source: Box<CnnError>,
+    },
     /// Error of the mesh crate (reading meshes, npz files).
     #[error(transparent)]
     Mesh(#[from] noniso_mesh::MeshError),

@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cnn::{Augment, Cnn, CnnConfig, TrainHistory, TrainOptions, train};
 use crate::error::{CnnError, Result};
+use crate::geometry_image::{GeometryImageOptions, mesh_feature_image};
 use crate::metrics::{accuracy, mean_average_precision};
 
 /// Distances between the sampled points (Table 5.3 compares both).
@@ -159,36 +160,46 @@ impl Standardizer {
     /// # Errors
     /// [`CnnError::InvalidArgument`] for no shapes or differing feature counts.
     pub fn fit(shapes: &[&PreparedShape]) -> Result<Self> {
-        let k = shapes.first().map(|s| s.features.ncols()).ok_or_else(|| {
-            CnnError::InvalidArgument {
+        let rows: Vec<(&str, &Mat<f64>)> = shapes
+            .iter()
+            .map(|s| (s.name.as_str(), &s.features))
+            .collect();
+        Self::fit_rows(&rows)
+    }
+
+    /// Statistics over all rows of named matrices (points × features, or pixels × channels of
+    /// images), each row counting once.
+    ///
+    /// # Errors
+    /// [`CnnError::InvalidArgument`] for no matrices or differing column counts.
+    pub fn fit_rows(mats: &[(&str, &Mat<f64>)]) -> Result<Self> {
+        let k = mats
+            .first()
+            .map(|(_, m)| m.ncols())
+            .ok_or_else(|| CnnError::InvalidArgument {
                 what: "standardizer",
                 reason: "no training shapes".into(),
-            }
-        })?;
+            })?;
         let (mut sum, mut sq, mut cnt) = (vec![0.0; k], vec![0.0; k], 0.0);
-        for s in shapes {
-            if s.features.ncols() != k {
+        for (name, m) in mats {
+            if m.ncols() != k {
                 return Err(CnnError::InvalidArgument {
                     what: "standardizer",
-                    reason: format!(
-                        "shape {} has {} features, expected {k}",
-                        s.name,
-                        s.features.ncols()
-                    ),
+                    reason: format!("shape {name} has {} features, expected {k}", m.ncols()),
                 });
             }
             for c in 0..k {
-                for i in 0..s.features.nrows() {
-                    sum[c] += s.features[(i, c)];
+                for i in 0..m.nrows() {
+                    sum[c] += m[(i, c)];
                 }
             }
-            cnt += s.features.nrows() as f64;
+            cnt += m.nrows() as f64;
         }
         let mean: Vec<f64> = sum.iter().map(|x| x / cnt).collect();
-        for s in shapes {
+        for (_, m) in mats {
             for c in 0..k {
-                for i in 0..s.features.nrows() {
-                    sq[c] += (s.features[(i, c)] - mean[c]).powi(2);
+                for i in 0..m.nrows() {
+                    sq[c] += (m[(i, c)] - mean[c]).powi(2);
                 }
             }
         }
@@ -219,6 +230,81 @@ pub enum GridKind {
     /// The undistorted grid (α_x = α_y = 1); its symmetries are handled by training the CNN
     /// on all 8 dihedral transforms of each image ("augmented grid", Table 5.2).
     Augmented,
+}
+
+/// The image representation a model classifies (thesis Table 5.1 compares the two).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Representation {
+    /// GW images: the shape's samples mapped onto the grid by the metric alignment layer
+    /// (§5.2).
+    #[default]
+    Gw,
+    /// Geometry images ([`crate::geometry_image`], the GI baseline of Table 5.1): per-vertex
+    /// features of a genus-0 mesh binned on an oriented spherical parametrization. No
+    /// sampling, no D0, no metric learning.
+    GeometryImage,
+}
+
+impl Representation {
+    /// The CLI / JSON name: `gw` or `gi`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Representation::Gw => "gw",
+            Representation::GeometryImage => "gi",
+        }
+    }
+}
+
+/// A shape's raw (unstandardized) geometry image and the quality of its spherical map.
+#[derive(Debug, Clone)]
+pub struct GeometryImageShape {
+    /// Name (as in the labels file).
+    pub name: String,
+    /// The image, `side² × k` (pixel `row·side + col`), raw features.
+    pub image: Mat<f64>,
+    /// Fraction of the mesh's faces inverted on the sphere.
+    pub flipped_fraction: f64,
+    /// Mean |ln area ratio| of the spherical map ([`crate::geometry_image::SphericalMap::area_distortion`]).
+    pub area_distortion: f64,
+}
+
+/// Geometry images of several meshes in parallel (per-vertex `features`, image side
+/// `gi.side`); `progress(done, total)` is called as shapes finish (from worker threads).
+///
+/// # Errors
+/// [`CnnError::InFile`] naming the mesh for read / validation errors and for meshes that are
+/// not genus 0 (a geometry image needs a sphere-like surface).
+pub fn prepare_geometry_images(
+    items: &[(std::path::PathBuf, String)],
+    features: &FeatureOptions,
+    gi: &GeometryImageOptions,
+    repair: bool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<GeometryImageShape>> {
+    let mopts = if repair {
+        MeshOptions::repairing()
+    } else {
+        MeshOptions::default()
+    };
+    let done = AtomicUsize::new(0);
+    items
+        .par_iter()
+        .map(|(path, name)| {
+            let in_file = |e: CnnError| CnnError::InFile {
+                path: path.clone(),
+                source: Box::new(e),
+            };
+            let (mesh, _) = read_mesh_with(path, &mopts)?;
+            let (image, map) = mesh_feature_image(&mesh, features, gi).map_err(in_file)?;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, items.len());
+            Ok(GeometryImageShape {
+                name: name.clone(),
+                image,
+                flipped_fraction: map.flipped_faces as f64 / mesh.n_faces().max(1) as f64,
+                area_distortion: map.area_distortion,
+            })
+        })
+        .collect()
 }
 
 /// Layer options for a grid kind and side, with the §5.2.2 GW schedule.
@@ -350,6 +436,9 @@ pub enum Stage {
 /// A trained model: preprocessing settings, D0, feature statistics and the CNN.
 #[derive(Debug, Clone)]
 pub struct GwcnnModel {
+    /// GW images or geometry images. For geometry images `points`, `distance` and `d0` are
+    /// unused (`grid` only records whether the CNN was trained with the dihedral augmentation).
+    pub representation: Representation,
     /// Class names (index = class).
     pub classes: Vec<String>,
     /// Feature names in column order ("gc", "cf", "wks").
@@ -517,6 +606,7 @@ pub fn train_gwcnn(
     report.cnn_s = t.elapsed().as_secs_f64();
     let learned = o.metric_learning.is_some();
     let model = GwcnnModel {
+        representation: Representation::Gw,
         classes: classes.to_vec(),
         features: feature_names.to_vec(),
         points: shapes[0].mu.len(),
@@ -574,6 +664,124 @@ pub fn train_classifier(
     Ok((cnn, hist))
 }
 
+/// Trains the CNN on geometry images (the GI rows of Table 5.1) and returns a model of
+/// [`Representation::GeometryImage`]. The images are standardized per channel with the mean
+/// and standard deviation over all pixels of the training images (each pixel once: on a
+/// near-authalic parametrization a pixel stands for about equal surface area, so this is close
+/// to the area-weighted statistics of the features); the CNN, its training and
+/// `o.grid == Augmented` (the dihedral augmentation) are as for GW images.
+///
+/// # Errors
+/// [`CnnError::InvalidArgument`] for mismatched labels, fewer than two shapes, images of another
+/// side than `o.side`, or metric learning requested (it needs the GW layer); CNN errors.
+pub fn train_geometry_images(
+    shapes: &[&GeometryImageShape],
+    labels: &[usize],
+    classes: &[String],
+    feature_names: &[String],
+    o: &GwcnnOptions,
+    progress: &mut (dyn FnMut(Stage) + Send),
+) -> Result<(GwcnnModel, TrainReport)> {
+    if shapes.len() != labels.len() || shapes.len() < 2 {
+        return Err(CnnError::InvalidArgument {
+            what: "training set",
+            reason: format!(
+                "{} shapes and {} labels (need >= 2 of each, equal counts)",
+                shapes.len(),
+                labels.len()
+            ),
+        });
+    }
+    if let Some(&l) = labels.iter().find(|&&l| l >= classes.len()) {
+        return Err(CnnError::InvalidArgument {
+            what: "labels",
+            reason: format!("label {l} but only {} classes", classes.len()),
+        });
+    }
+    if o.metric_learning.is_some() {
+        return Err(CnnError::InvalidArgument {
+            what: "options",
+            reason: "metric learning learns the GW layer's D0; geometry images have none \
+                     (set metric_learning to None)"
+                .into(),
+        });
+    }
+    check_images(shapes, o.side, feature_names.len())?;
+    let rows: Vec<(&str, &Mat<f64>)> = shapes.iter().map(|s| (s.name.as_str(), &s.image)).collect();
+    let standardizer = Standardizer::fit_rows(&rows)?;
+    let images: Vec<Mat<f64>> = shapes
+        .iter()
+        .map(|s| {
+            let mut m = s.image.clone();
+            standardizer.apply(&mut m);
+            m
+        })
+        .collect();
+    let t = std::time::Instant::now();
+    let (cnn, hist) = train_classifier(&images, labels, classes.len(), o, progress)?;
+    let report = TrainReport {
+        cnn: hist,
+        cnn_s: t.elapsed().as_secs_f64(),
+        ..TrainReport::default()
+    };
+    let model = GwcnnModel {
+        representation: Representation::GeometryImage,
+        classes: classes.to_vec(),
+        features: feature_names.to_vec(),
+        points: 0,
+        distance: DistanceKind::Geodesic,
+        grid: o.grid,
+        side: o.side,
+        d0: None,
+        standardizer,
+        cnn,
+        train_names: shapes.iter().map(|s| s.name.clone()).collect(),
+        margin: None,
+    };
+    Ok((model, report))
+}
+
+/// Every image is `side² × channels`.
+fn check_images(shapes: &[&GeometryImageShape], side: usize, channels: usize) -> Result<()> {
+    for s in shapes {
+        if s.image.nrows() != side * side || s.image.ncols() != channels {
+            return Err(CnnError::Shape {
+                what: "geometry image",
+                got: format!("{} × {} for {}", s.image.nrows(), s.image.ncols(), s.name),
+                expected: format!("{} × {channels} (side {side})", side * side),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Runs a [`Representation::GeometryImage`] model on raw geometry images (standardizes with the
+/// model's statistics, classifies).
+///
+/// # Errors
+/// A GW model; images of the wrong side or channel count; CNN errors.
+pub fn predict_geometry_images(
+    model: &GwcnnModel,
+    shapes: &[&GeometryImageShape],
+) -> Result<Predictions> {
+    if model.representation != Representation::GeometryImage {
+        return Err(CnnError::InvalidArgument {
+            what: "model",
+            reason: "it classifies GW images: use `predict` on prepared shapes".into(),
+        });
+    }
+    check_images(shapes, model.side, model.features.len())?;
+    let images: Vec<Mat<f64>> = shapes
+        .iter()
+        .map(|s| {
+            let mut m = s.image.clone();
+            model.standardizer.apply(&mut m);
+            m
+        })
+        .collect();
+    predict_images(&model.cnn, &images)
+}
+
 /// Predictions and retrieval descriptors of a model for prepared shapes.
 #[derive(Debug, Clone)]
 pub struct Predictions {
@@ -585,15 +793,22 @@ pub struct Predictions {
     pub dim: usize,
 }
 
-/// Runs a model on shapes (maps them with the model's D0, standardizes, classifies).
+/// Runs a [`Representation::Gw`] model on shapes (maps them with the model's D0, standardizes,
+/// classifies).
 ///
 /// # Errors
-/// Feature-count mismatch, layer and CNN errors.
+/// A geometry-image model, feature-count mismatch, layer and CNN errors.
 pub fn predict(
     model: &GwcnnModel,
     shapes: &[&PreparedShape],
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Predictions> {
+    if model.representation != Representation::Gw {
+        return Err(CnnError::InvalidArgument {
+            what: "model",
+            reason: "it classifies geometry images: use `predict_geometry_images`".into(),
+        });
+    }
     for s in shapes {
         if s.features.ncols() != model.features.len() {
             return Err(CnnError::Shape {
@@ -661,6 +876,9 @@ pub fn score(pred: &Predictions, labels: &[usize], test: &[usize], database: &[u
 #[derive(Serialize, Deserialize)]
 struct Meta {
     format: String,
+    /// Absent in models written before geometry images were added: those are GW models.
+    #[serde(default)]
+    representation: Representation,
     classes: Vec<String>,
     features: Vec<String>,
     points: usize,
@@ -705,6 +923,7 @@ impl GwcnnModel {
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let meta = Meta {
             format: MODEL_FORMAT.into(),
+            representation: self.representation,
             classes: self.classes.clone(),
             features: self.features.clone(),
             points: self.points,
@@ -810,6 +1029,7 @@ impl GwcnnModel {
         let cnn = Cnn::from_named_arrays(meta.cnn.clone(), &cnn_arrays)
             .map_err(|e| perr(format!("classifier weights: {e}")))?;
         Ok(Self {
+            representation: meta.representation,
             classes: meta.classes,
             features: meta.features,
             points: meta.points,
