@@ -24,7 +24,8 @@ commands:
   check pyfm         our C21 equals pyFM's FM_12 of the same map (pyFM in the venv)
   data check         load and validate every mesh under the data directory, print a table
   repro <id>         reproduce a figure/table of the thesis into docs/ (baselines, fig2.2, fig2.3,
-                     fig2.5, fig2.9, fig2.11, sec2.3.2, heads)
+                     fig2.5, fig2.9, fig2.11, sec2.3.2, heads, fig5.2, fig5.4, fig5.8, fig5.9,
+                     table5 [--learning])
   suite [--quick]    integration suite on real data; fails when a figure is worse than its floor
   bench dnd          DND deblurring vs pyFM's precise conversion on a tosca_noniso pair
   bench eigen        Laplace–Beltrami eigenpairs vs scipy eigsh (k = 50, 100, 200)

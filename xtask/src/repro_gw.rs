@@ -668,33 +668,27 @@ struct Config {
 /// Raw-feature geometry images (GC, CF, WKS per vertex) of every shape, seconds per shape,
 /// mean flipped-face fraction and mean area distortion of the spherical maps.
 fn geometry_images(items: &[ShapeItem], side: usize) -> R<(Vec<Mat<f64>>, f64, f64, f64)> {
-    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_feature_image};
+    use noniso_gwcnn::geometry_image::GeometryImageOptions;
     let t = Instant::now();
     let mut o = GeometryImageOptions::default();
     o.side = side;
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let out: Vec<(Mat<f64>, f64, f64)> = items
-        .par_iter()
-        .map(|(path, _)| -> R<(Mat<f64>, f64, f64)> {
-            let mesh = read_mesh(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            let (img, map) = mesh_feature_image(&mesh, &noniso_gw::FeatureOptions::default(), &o)
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if d.is_multiple_of(20) || d == items.len() {
-                eprintln!("  geometry images {d}/{}", items.len());
+    let out = noniso_gwcnn::pipeline::prepare_geometry_images(
+        items,
+        &noniso_gw::FeatureOptions::default(),
+        &o,
+        false,
+        &|d, total| {
+            if d.is_multiple_of(20) || d == total {
+                eprintln!("  geometry images {d}/{total}");
             }
-            Ok((
-                img,
-                map.flipped_faces as f64 / mesh.n_faces() as f64,
-                map.area_distortion,
-            ))
-        })
-        .collect::<R<Vec<_>>>()?;
+        },
+    )
+    .map_err(|e| e.to_string())?;
     let n = out.len().max(1) as f64;
-    let flipped = out.iter().map(|x| x.1).sum::<f64>() / n;
-    let dist = out.iter().map(|x| x.2).sum::<f64>() / n;
+    let flipped = out.iter().map(|x| x.flipped_fraction).sum::<f64>() / n;
+    let dist = out.iter().map(|x| x.area_distortion).sum::<f64>() / n;
     let per = t.elapsed().as_secs_f64() / n;
-    Ok((out.into_iter().map(|x| x.0).collect(), per, flipped, dist))
+    Ok((out.into_iter().map(|x| x.image).collect(), per, flipped, dist))
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {

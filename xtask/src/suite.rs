@@ -122,8 +122,7 @@ pub fn entries() -> Vec<Entry> {
 /// (which has three holes): spherical-map quality, and whether same-class images are closer
 /// than different-class ones (features standardized over these shapes).
 fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_gwcnn::geometry_image::{GeometryImageOptions, mesh_feature_image};
-    use rayon::prelude::*;
+    use noniso_gwcnn::geometry_image::GeometryImageOptions;
     let t = Instant::now();
     let names = [
         ("cat0", 0),
@@ -134,20 +133,22 @@ fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
         ("horse5", 2),
         ("victoria10", 3),
     ];
-    let o = GeometryImageOptions::default();
-    let out: Vec<(faer::Mat<f64>, f64, f64)> = names
-        .par_iter()
-        .map(|(n, _)| -> Result<_, String> {
-            let m = load(root, &format!("tosca_iso_5k/vtx_5k/{n}.off"))?;
-            let (img, map) = mesh_feature_image(&m, &noniso_gw::FeatureOptions::default(), &o)
-                .map_err(|e| format!("{n}: {e}"))?;
-            Ok((
-                img,
-                map.flipped_faces as f64 / m.n_faces() as f64,
-                map.area_distortion,
-            ))
-        })
-        .collect::<Result<_, _>>()?;
+    let items: Vec<(std::path::PathBuf, String)> = names
+        .iter()
+        .map(|(n, _)| (root.join(format!("tosca_iso_5k/vtx_5k/{n}.off")), n.to_string()))
+        .collect();
+    let gi = noniso_gwcnn::pipeline::prepare_geometry_images(
+        &items,
+        &noniso_gw::FeatureOptions::default(),
+        &GeometryImageOptions::default(),
+        true,
+        &|_, _| {},
+    )
+    .map_err(|e| e.to_string())?;
+    let out: Vec<(faer::Mat<f64>, f64, f64)> = gi
+        .into_iter()
+        .map(|g| (g.image, g.flipped_fraction, g.area_distortion))
+        .collect();
     let worst_flip = out.iter().map(|x| x.1).fold(0.0, f64::max);
     let worst_dist = out.iter().map(|x| x.2).fold(0.0, f64::max);
     // Standardize each channel over the six posed shapes, then compare images.
