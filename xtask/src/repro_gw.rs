@@ -688,7 +688,12 @@ fn geometry_images(items: &[ShapeItem], side: usize) -> R<(Vec<Mat<f64>>, f64, f
     let flipped = out.iter().map(|x| x.flipped_fraction).sum::<f64>() / n;
     let dist = out.iter().map(|x| x.area_distortion).sum::<f64>() / n;
     let per = t.elapsed().as_secs_f64() / n;
-    Ok((out.into_iter().map(|x| x.image).collect(), per, flipped, dist))
+    Ok((
+        out.into_iter().map(|x| x.image).collect(),
+        per,
+        flipped,
+        dist,
+    ))
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {

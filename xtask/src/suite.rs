@@ -135,7 +135,12 @@ fn geometry_images_tosca(root: &Path) -> Result<Vec<Figure>, String> {
     ];
     let items: Vec<(std::path::PathBuf, String)> = names
         .iter()
-        .map(|(n, _)| (root.join(format!("tosca_iso_5k/vtx_5k/{n}.off")), n.to_string()))
+        .map(|(n, _)| {
+            (
+                root.join(format!("tosca_iso_5k/vtx_5k/{n}.off")),
+                n.to_string(),
+            )
+        })
         .collect();
     let gi = noniso_gwcnn::pipeline::prepare_geometry_images(
         &items,

@@ -149,21 +149,21 @@ fn parse_features(s: &str) -> Result<Vec<Feature>, CliError> {
         .collect()
 }
 
+/// (path, name) of the shapes `idx` of a dataset.
+fn items(ds: &Dataset, idx: &[usize]) -> Vec<(PathBuf, String)> {
+    idx.iter()
+        .map(|&i| (ds.shapes[i].path.clone(), ds.shapes[i].name.clone()))
+        .collect()
+}
+
 fn prepare(
     ds: &Dataset,
     idx: &[usize],
     prep: &PrepOptions,
     quiet: bool,
 ) -> Result<Vec<PreparedShape>, CliError> {
-    let items: Vec<(PathBuf, String)> = idx
-        .iter()
-        .map(|&i| (ds.shapes[i].path.clone(), ds.shapes[i].name.clone()))
-        .collect();
-    let pb = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        progress(items.len() as u64, "shapes")
-    };
+    let items = items(ds, idx);
+    let pb = hidden_or(quiet, items.len(), "shapes");
     let out = prepare_shapes(&items, prep, &|d, _| pb.set_position(d as u64))?;
     pb.finish_and_clear();
     Ok(out)
@@ -202,10 +202,7 @@ fn prepare_gi(
     repair: bool,
     quiet: bool,
 ) -> Result<Vec<GeometryImageShape>, CliError> {
-    let items: Vec<(PathBuf, String)> = idx
-        .iter()
-        .map(|&i| (ds.shapes[i].path.clone(), ds.shapes[i].name.clone()))
-        .collect();
+    let items = items(ds, idx);
     let mut gi = GeometryImageOptions::default();
     gi.side = side;
     let pb = hidden_or(quiet, items.len(), "geometry images");

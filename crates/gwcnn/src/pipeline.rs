@@ -272,8 +272,9 @@ pub struct GeometryImageShape {
 /// `gi.side`); `progress(done, total)` is called as shapes finish (from worker threads).
 ///
 /// # Errors
-/// [`CnnError::InFile`] naming the mesh for read / validation errors and for meshes that are
-/// not genus 0 (a geometry image needs a sphere-like surface).
+/// Mesh read / validation errors (they name the file); [`CnnError::InFile`] naming the mesh
+/// for feature errors and for meshes that are not genus 0 (a geometry image needs a
+/// sphere-like surface).
 pub fn prepare_geometry_images(
     items: &[(std::path::PathBuf, String)],
     features: &FeatureOptions,
