@@ -109,10 +109,10 @@ pub struct TrainArgs {
     /// for gw; gi has no metric to learn]
     #[arg(long)]
     pub siamese_epochs: Option<usize>,
-    /// Hinge margin m of (5.3); default: the mean image distance between classes.
+    /// Hinge margin m of (5.3); default: the mean image distance between classes (GW only).
     #[arg(long)]
     pub margin: Option<f64>,
-    /// Largest change of a D0 entry per Siamese step.
+    /// Largest change of a D0 entry per Siamese step (GW only).
     #[arg(long, default_value_t = 1e-3)]
     pub siamese_lr: f64,
     /// CNN epochs (§5.4: 200).
@@ -177,6 +177,12 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     }
 }
 
+/// The training shapes of either representation.
+enum Prepared {
+    Gw(Vec<PreparedShape>),
+    Gi(Vec<GeometryImageShape>),
+}
+
 fn parse_representation(s: &str) -> Result<Representation, CliError> {
     match s {
         "gw" => Ok(Representation::Gw),
@@ -233,13 +239,21 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
         "euclidean" => DistanceKind::Euclidean,
         o => return Err(format!("--distance: `{o}` (use geodesic or euclidean)").into()),
     };
+    let gw = representation == Representation::Gw;
     let grid = match a.grid.as_str() {
         "distorted" => GridKind::Distorted,
         "augmented" => GridKind::Augmented,
         o => return Err(format!("--grid: `{o}` (use distorted or augmented)").into()),
     };
-    if a.points < 2 {
+    if gw && a.points < 2 {
         return Err(format!("--points must be at least 2, got {}", a.points).into());
+    }
+    if !gw && a.margin.is_some() {
+        return Err(
+            "--margin: the hinge margin belongs to metric learning, which geometry images \
+                    (--representation gi) do not have"
+                .into(),
+        );
     }
     let siamese_epochs = match (representation, a.siamese_epochs) {
         (Representation::Gw, e) => e.unwrap_or(100),
@@ -281,7 +295,32 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     cfg.num_classes = ds.classes.len();
     noniso_gwcnn::cnn::Cnn::new(cfg)
         .map_err(|e| -> CliError { format!("--side {}: {e}", a.side).into() })?;
-    let pb_s = hidden_or(quiet, siamese_epochs, "metric");
+    // Preprocess first, then show the training bars (they would overlap the preprocessing one).
+    let tp = Instant::now();
+    let prepared = match representation {
+        Representation::Gw => {
+            let mut prep = PrepOptions::default();
+            prep.sampling = SamplingOptions::with_n(a.points);
+            prep.features.features = features.clone();
+            prep.distance = distance;
+            prep.repair = a.data.repair;
+            Prepared::Gw(prepare(&ds, &split_train, &prep, quiet)?)
+        }
+        Representation::GeometryImage => {
+            let mut fo = noniso_gw::FeatureOptions::default();
+            fo.features = features.clone();
+            Prepared::Gi(prepare_gi(
+                &ds,
+                &split_train,
+                &fo,
+                a.side,
+                a.data.repair,
+                quiet,
+            )?)
+        }
+    };
+    let prep_s = tp.elapsed().as_secs_f64();
+    let pb_s = hidden_or(quiet || siamese_epochs == 0, siamese_epochs, "metric");
     let pb_c = hidden_or(quiet, a.epochs, "classifier");
     let mut on_stage = |s| match s {
         Stage::Mapping(..) => {}
@@ -294,25 +333,13 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             pb_c.set_message(format!("{l:.3} / {acc:.2}"));
         }
     };
-    let tp = Instant::now();
-    let (model, report, prep_s, gi_quality) = match representation {
-        Representation::Gw => {
-            let mut prep = PrepOptions::default();
-            prep.sampling = SamplingOptions::with_n(a.points);
-            prep.features.features = features.clone();
-            prep.distance = distance;
-            prep.repair = a.data.repair;
-            let shapes = prepare(&ds, &split_train, &prep, quiet)?;
-            let prep_s = tp.elapsed().as_secs_f64();
+    let (model, report, gi_quality) = match &prepared {
+        Prepared::Gw(shapes) => {
             let refs: Vec<&PreparedShape> = shapes.iter().collect();
             let (m, r) = train_gwcnn(&refs, &train_labels, &ds.classes, &names, &o, &mut on_stage)?;
-            (m, r, prep_s, None)
+            (m, r, None)
         }
-        Representation::GeometryImage => {
-            let mut fo = noniso_gw::FeatureOptions::default();
-            fo.features = features.clone();
-            let shapes = prepare_gi(&ds, &split_train, &fo, a.side, a.data.repair, quiet)?;
-            let prep_s = tp.elapsed().as_secs_f64();
+        Prepared::Gi(shapes) => {
             let refs: Vec<&GeometryImageShape> = shapes.iter().collect();
             let (m, r) = train_geometry_images(
                 &refs,
@@ -326,7 +353,7 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
                 "flipped_faces_fraction": mean_max(shapes.iter().map(|s| s.flipped_fraction)),
                 "area_distortion": mean_max(shapes.iter().map(|s| s.area_distortion)),
             });
-            (m, r, prep_s, Some(q))
+            (m, r, Some(q))
         }
     };
     pb_s.finish_and_clear();
@@ -334,7 +361,6 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     model.save(&a.output)?;
     let total = t0.elapsed().as_secs_f64();
     if a.data.json {
-        let gw_only = representation == Representation::Gw;
         print_json(&json!({
             "command": "classify train",
             "representation": representation.name(),
@@ -346,16 +372,17 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             },
             "train_shapes": model.train_names.len(),
             "features": names,
-            "points": gw_only.then_some(a.points),
-            "distance": gw_only.then_some(&a.distance),
+            "points": gw.then_some(a.points),
+            "distance": gw.then_some(&a.distance),
             "grid": { "kind": a.grid, "side": a.side },
+            "augmentation": if grid == GridKind::Augmented { "dihedral" } else { "none" },
             "geometry_images": gi_quality,
-            "metric_learning": {
+            "metric_learning": gw.then(|| json!({
                 "epochs": siamese_epochs,
                 "margin": report.margin,
                 "losses": report.siamese_losses,
                 "kept_epoch": report.siamese_kept_epoch,
-            },
+            })),
             "classifier": {
                 "epochs": a.epochs,
                 "parameters": model.cnn.num_parameters(),
@@ -365,8 +392,8 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             "model": a.output,
             "timings": {
                 "prepare_s": prep_s,
-                "metric_learning_s": report.siamese_s,
-                "mapping_s": report.mapping_s,
+                "metric_learning_s": gw.then_some(report.siamese_s),
+                "mapping_s": gw.then_some(report.mapping_s),
                 "classifier_s": report.cnn_s,
                 "total_s": total,
             },

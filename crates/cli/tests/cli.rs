@@ -333,7 +333,8 @@ fn classify_with_geometry_images_trains_evaluates_and_refuses_a_torus() {
     );
     assert_eq!(v["representation"], "gi");
     assert_eq!(v["train_shapes"], 4);
-    assert!(v["points"].is_null() && v["metric_learning"]["epochs"] == 0);
+    assert!(v["points"].is_null() && v["metric_learning"].is_null());
+    assert_eq!(v["augmentation"], "none");
     let flipped = &v["geometry_images"]["flipped_faces_fraction"];
     assert!(flipped["max"].as_f64().unwrap() < 0.05, "{flipped}");
     assert!(
@@ -354,7 +355,9 @@ fn classify_with_geometry_images_trains_evaluates_and_refuses_a_torus() {
     );
     assert_eq!(e["representation"], "gi");
     assert_eq!(e["n_test"], 4);
-    // The two classes are copies of two meshes: the held-out copies have the training images.
+    // The two classes are copies of two meshes, so this checks that eval rebuilds the training
+    // images and reuses the model, not generalization (crates/gwcnn/tests/gi_pipeline.rs has
+    // held-out shapes of varied proportions and orientations).
     assert_eq!(e["accuracy"].as_f64().unwrap(), 1.0);
     let out = bin()
         .args(["classify", "train"])

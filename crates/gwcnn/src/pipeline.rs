@@ -238,15 +238,17 @@ pub enum Representation {
     /// GW images: the shape's samples mapped onto the grid by the metric alignment layer
     /// (§5.2).
     #[default]
+    #[serde(rename = "gw")]
     Gw,
     /// Geometry images ([`crate::geometry_image`], the GI baseline of Table 5.1): per-vertex
     /// features of a genus-0 mesh binned on an oriented spherical parametrization. No
     /// sampling, no D0, no metric learning.
+    #[serde(rename = "gi")]
     GeometryImage,
 }
 
 impl Representation {
-    /// The CLI / JSON name: `gw` or `gi`.
+    /// The name used by the CLI, its JSON and the model file: `gw` or `gi`.
     pub fn name(self) -> &'static str {
         match self {
             Representation::Gw => "gw",
@@ -893,7 +895,11 @@ struct Meta {
     margin: Option<f64>,
 }
 
+/// GW models. Builds before geometry images read these and ignore `representation`.
 const MODEL_FORMAT: &str = "noniso-gwcnn-model/1";
+/// Geometry-image models: a new format name, so that older builds refuse them instead of
+/// running them as GW models.
+const MODEL_FORMAT_GI: &str = "noniso-gwcnn-model/2";
 
 impl GwcnnModel {
     /// Feature options matching the model's feature list.
@@ -923,7 +929,11 @@ impl GwcnnModel {
     /// I/O errors.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let meta = Meta {
-            format: MODEL_FORMAT.into(),
+            format: match self.representation {
+                Representation::Gw => MODEL_FORMAT,
+                Representation::GeometryImage => MODEL_FORMAT_GI,
+            }
+            .into(),
             representation: self.representation,
             classes: self.classes.clone(),
             features: self.features.clone(),
@@ -999,10 +1009,16 @@ impl GwcnnModel {
         let text = String::from_utf8(bytes).map_err(|e| perr(format!("`meta_json`: {e}")))?;
         let meta: Meta =
             serde_json::from_str(&text).map_err(|e| perr(format!("`meta_json`: {e}")))?;
-        if meta.format != MODEL_FORMAT {
+        let expected = match meta.representation {
+            Representation::Gw => MODEL_FORMAT,
+            Representation::GeometryImage => MODEL_FORMAT_GI,
+        };
+        if meta.format != expected {
             return Err(perr(format!(
-                "format `{}`, this build reads `{MODEL_FORMAT}`",
-                meta.format
+                "format `{}` with representation `{}`, this build reads `{MODEL_FORMAT}` (GW) \
+                 and `{MODEL_FORMAT_GI}` (geometry images)",
+                meta.format,
+                meta.representation.name()
             )));
         }
         let d0 = if meta.learned_d0 {

@@ -61,6 +61,29 @@ fn dataset(dir: &std::path::Path) -> Vec<(std::path::PathBuf, String, usize)> {
     out
 }
 
+/// The JSON header of a model file.
+fn meta_text(path: &std::path::Path) -> String {
+    let arrays = read_npz(path).expect("npz");
+    let meta = arrays.iter().find(|(n, _)| n == "meta_json").expect("meta");
+    meta.1.data.iter().map(|&b| b as u8 as char).collect()
+}
+
+/// Copies a model file with its JSON header replaced.
+fn with_meta(src: &std::path::Path, text: &str, dst: &std::path::Path) {
+    let mut arrays = read_npz(src).expect("npz");
+    let meta = arrays
+        .iter_mut()
+        .find(|(n, _)| n == "meta_json")
+        .expect("meta");
+    meta.1.data = text.bytes().map(f64::from).collect();
+    meta.1.shape = vec![meta.1.data.len()];
+    let owned: Vec<(&str, &[usize], &[f64])> = arrays
+        .iter()
+        .map(|(n, a)| (n.as_str(), a.shape.as_slice(), a.data.as_slice()))
+        .collect();
+    write_npz(dst, &owned).expect("write");
+}
+
 #[test]
 fn geometry_images_train_a_classifier_that_generalizes_and_round_trips() {
     let dir = std::env::temp_dir().join(format!("noniso-gi-pipeline-{}", std::process::id()));
@@ -140,27 +163,27 @@ fn geometry_images_train_a_classifier_that_generalizes_and_round_trips() {
     with_ml.metric_learning = Some(MetricLearning::default());
     let err = train_geometry_images(&tr, &tl, &classes, &names, &with_ml, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("metric learning"), "{err}");
-    // A model file written before the representation field existed reads as a GW model.
-    let mut arrays = read_npz(&path).expect("npz");
-    let meta = arrays
-        .iter_mut()
-        .find(|(n, _)| n == "meta_json")
-        .expect("meta");
-    let text: String = meta.1.data.iter().map(|&b| b as u8 as char).collect();
-    let old = text.replace("\"representation\":\"GeometryImage\",", "");
+    // A `/1` file without the representation field (written before it existed) reads as a GW
+    // model; a `/1` file claiming geometry images is refused.
+    let text = meta_text(&path);
+    assert!(
+        text.contains("\"format\":\"noniso-gwcnn-model/2\""),
+        "{text}"
+    );
+    let old = text
+        .replace("\"representation\":\"gi\",", "")
+        .replace("model/2", "model/1");
     assert_ne!(old, text);
-    meta.1.data = old.bytes().map(f64::from).collect();
-    meta.1.shape = vec![meta.1.data.len()];
-    let owned: Vec<(&str, &[usize], &[f64])> = arrays
-        .iter()
-        .map(|(n, a)| (n.as_str(), a.shape.as_slice(), a.data.as_slice()))
-        .collect();
     let old_path = dir.join("old_model.npz");
-    write_npz(&old_path, &owned).expect("write");
+    with_meta(&path, &old, &old_path);
     assert_eq!(
         GwcnnModel::load(&old_path).expect("old").representation,
         Representation::Gw
     );
+    let mixed_path = dir.join("mixed_model.npz");
+    with_meta(&path, &text.replace("model/2", "model/1"), &mixed_path);
+    let err = GwcnnModel::load(&mixed_path).unwrap_err();
+    assert!(err.to_string().contains("noniso-gwcnn-model/2"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
