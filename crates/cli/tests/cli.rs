@@ -199,31 +199,37 @@ fn gw_plan_between_a_shape_and_the_grid() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("omega"));
 }
 
-#[test]
-fn classify_train_then_eval_on_a_fixture_dataset() {
-    // Two classes of fixture meshes: spheres/ellipsoids vs tori, several copies each under
-    // different names (the split needs >= 2 per class).
-    let dir = std::env::temp_dir().join(format!("noniso-cli-classify-{}", std::process::id()));
+/// A dataset folder of fixture copies `s{i}.off` with their classes in `labels.txt`.
+fn classify_dataset(tag: &str, entries: &[(&str, &str)]) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("noniso-cli-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut labels = String::new();
-    for (i, (mesh, class)) in [
-        ("ellipsoid.off", "blob"),
-        ("icosphere3.off", "blob"),
-        ("bumpy_sphere.off", "blob"),
-        ("ellipsoid.off", "blob"),
-        ("torus.off", "ring"),
-        ("torus.off", "ring"),
-        ("torus.off", "ring"),
-        ("torus.off", "ring"),
-    ]
-    .iter()
-    .enumerate()
-    {
+    for (i, (mesh, class)) in entries.iter().enumerate() {
         let name = format!("s{i}.off");
         std::fs::copy(fixture(mesh), dir.join(&name)).unwrap();
         labels.push_str(&format!("{name} {class}\n"));
     }
     std::fs::write(dir.join("labels.txt"), labels).unwrap();
+    dir
+}
+
+#[test]
+fn classify_train_then_eval_on_a_fixture_dataset() {
+    // Two classes of fixture meshes: spheres/ellipsoids vs tori, several copies each under
+    // different names (the split needs >= 2 per class).
+    let dir = classify_dataset(
+        "classify",
+        &[
+            ("ellipsoid.off", "blob"),
+            ("icosphere3.off", "blob"),
+            ("bumpy_sphere.off", "blob"),
+            ("ellipsoid.off", "blob"),
+            ("torus.off", "ring"),
+            ("torus.off", "ring"),
+            ("torus.off", "ring"),
+            ("torus.off", "ring"),
+        ],
+    );
     let model = dir.join("model.npz");
     let v = json(
         &bin()
@@ -291,27 +297,19 @@ fn classify_train_then_eval_on_a_fixture_dataset() {
 
 #[test]
 fn classify_with_geometry_images_trains_evaluates_and_refuses_a_torus() {
-    let dir = std::env::temp_dir().join(format!("noniso-cli-classify-gi-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut labels = String::new();
-    for (i, (mesh, class)) in [
-        ("ellipsoid.off", "long"),
-        ("ellipsoid.off", "long"),
-        ("ellipsoid.off", "long"),
-        ("ellipsoid.off", "long"),
-        ("bumpy_sphere.off", "bumpy"),
-        ("bumpy_sphere.off", "bumpy"),
-        ("bumpy_sphere.off", "bumpy"),
-        ("bumpy_sphere.off", "bumpy"),
-    ]
-    .iter()
-    .enumerate()
-    {
-        let name = format!("s{i}.off");
-        std::fs::copy(fixture(mesh), dir.join(&name)).unwrap();
-        labels.push_str(&format!("{name} {class}\n"));
-    }
-    std::fs::write(dir.join("labels.txt"), &labels).unwrap();
+    let dir = classify_dataset(
+        "classify-gi",
+        &[
+            ("ellipsoid.off", "long"),
+            ("ellipsoid.off", "long"),
+            ("ellipsoid.off", "long"),
+            ("ellipsoid.off", "long"),
+            ("bumpy_sphere.off", "bumpy"),
+            ("bumpy_sphere.off", "bumpy"),
+            ("bumpy_sphere.off", "bumpy"),
+            ("bumpy_sphere.off", "bumpy"),
+        ],
+    );
     let model = dir.join("gi.npz");
     let v = json(
         &bin()

@@ -512,6 +512,26 @@ fn mean_cross_class_distance(images: &[Mat<f64>], labels: &[usize]) -> f64 {
     if c > 0 { s / c as f64 } else { 1.0 }
 }
 
+/// At least two shapes, one label per shape, every label a class index.
+fn check_training_set(n_shapes: usize, labels: &[usize], n_classes: usize) -> Result<()> {
+    if n_shapes != labels.len() || n_shapes < 2 {
+        return Err(CnnError::InvalidArgument {
+            what: "training set",
+            reason: format!(
+                "{n_shapes} shapes and {} labels (need >= 2 of each, equal counts)",
+                labels.len()
+            ),
+        });
+    }
+    if let Some(&l) = labels.iter().find(|&&l| l >= n_classes) {
+        return Err(CnnError::InvalidArgument {
+            what: "labels",
+            reason: format!("label {l} but only {n_classes} classes"),
+        });
+    }
+    Ok(())
+}
+
 /// Trains GWCNN on prepared shapes (§5.3): standardize features on the training set, learn D0
 /// with the Siamese hinge loss (if enabled), map the training shapes to images, train the CNN.
 ///
@@ -526,22 +546,7 @@ pub fn train_gwcnn(
     o: &GwcnnOptions,
     progress: &mut (dyn FnMut(Stage) + Send),
 ) -> Result<(GwcnnModel, TrainReport)> {
-    if shapes.len() != labels.len() || shapes.len() < 2 {
-        return Err(CnnError::InvalidArgument {
-            what: "training set",
-            reason: format!(
-                "{} shapes and {} labels (need >= 2 of each, equal counts)",
-                shapes.len(),
-                labels.len()
-            ),
-        });
-    }
-    if let Some(&l) = labels.iter().find(|&&l| l >= classes.len()) {
-        return Err(CnnError::InvalidArgument {
-            what: "labels",
-            reason: format!("label {l} but only {} classes", classes.len()),
-        });
-    }
+    check_training_set(shapes.len(), labels, classes.len())?;
     let standardizer = Standardizer::fit(shapes)?;
     // Standardized features over the shapes' own D and μ (no copy of the n × n distances).
     let std_features: Vec<Mat<f64>> = shapes
@@ -685,22 +690,7 @@ pub fn train_geometry_images(
     o: &GwcnnOptions,
     progress: &mut (dyn FnMut(Stage) + Send),
 ) -> Result<(GwcnnModel, TrainReport)> {
-    if shapes.len() != labels.len() || shapes.len() < 2 {
-        return Err(CnnError::InvalidArgument {
-            what: "training set",
-            reason: format!(
-                "{} shapes and {} labels (need >= 2 of each, equal counts)",
-                shapes.len(),
-                labels.len()
-            ),
-        });
-    }
-    if let Some(&l) = labels.iter().find(|&&l| l >= classes.len()) {
-        return Err(CnnError::InvalidArgument {
-            what: "labels",
-            reason: format!("label {l} but only {} classes", classes.len()),
-        });
-    }
+    check_training_set(shapes.len(), labels, classes.len())?;
     if o.metric_learning.is_some() {
         return Err(CnnError::InvalidArgument {
             what: "options",
