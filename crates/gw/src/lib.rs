@@ -41,6 +41,7 @@ pub mod features;
 pub mod gradient;
 pub mod grid;
 pub mod gw;
+mod kernels;
 pub mod layer;
 pub mod shapes;
 pub mod siamese;

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 
 use crate::dense::ColMat;
 use crate::error::{GwError, Result};
+use crate::kernels::{column_block, exp_shifted, rows_update};
 
 /// Columns per parallel work item; fixed so results do not depend on the thread count.
 pub(crate) const CHUNK: usize = 32;
@@ -34,9 +35,10 @@ pub(crate) fn min_len(entries: usize, items: usize) -> usize {
 }
 
 /// exp(x) flushed to 0 below e^-700 (no subnormal kernel entries, which would slow every later
-/// sweep; the dropped mass is < 1e-304 per entry), branch-free so loops over it vectorize:
+/// sweep; the dropped mass is < 1e-304 per entry), branch-free and free of float ↔ integer
+/// conversions so loops over it vectorize (AVX2 has no packed f64 → i64 conversion):
 /// x = k ln2 + r with |r| ≤ ln2/2, degree-12 Taylor polynomial (truncation < 2e-16 relative),
-/// 2^k assembled from its exponent bits. Saturates at e^709.
+/// 2^k assembled from the low bits of the rounding shifter. Saturates at e^709.
 #[inline]
 pub(crate) fn exp_flush(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
@@ -44,7 +46,8 @@ pub(crate) fn exp_flush(x: f64) -> f64 {
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: round-to-nearest trick
     let xc = x.clamp(-708.0, 709.0);
-    let kf = (xc * LOG2E + SHIFTER) - SHIFTER;
+    let t = xc * LOG2E + SHIFTER;
+    let kf = t - SHIFTER;
     let r = (xc - kf * LN2_HI) - kf * LN2_LO;
     let mut p = 1.0 / 479_001_600.0;
     p = p * r + 1.0 / 39_916_800.0;
@@ -59,24 +62,27 @@ pub(crate) fn exp_flush(x: f64) -> f64 {
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
-    let scale = f64::from_bits(((kf as i64 + 1023) as u64) << 52);
+    // The mantissa of t is 2^51 + k (|k| ≤ 1022), so its low 12 bits are k mod 4096 and
+    // (bits + 1023) << 52 is the exponent field of 2^k.
+    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
     let v = p * scale;
     if x < -700.0 { 0.0 } else { v }
 }
 
-/// ln(x) for finite x > 0, branch-light so loops over it vectorize: x = m 2^e with
-/// m ∈ [√½, √2), ln m = 2 atanh(s), s = (m − 1)/(m + 1), |s| ≤ 0.172, by its series to s^17
-/// (truncation < 1e-16). Used for the over-relaxed scaling updates.
+/// ln(x) for finite x > 0, branch-free and conversion-free so loops over it vectorize:
+/// x = m 2^e with m ∈ [√½, √2), ln m = 2 atanh(s), s = (m − 1)/(m + 1), |s| ≤ 0.172, by its
+/// series to s^17 (truncation < 1e-16). Used for the over-relaxed scaling updates.
 #[inline]
 pub(crate) fn ln_fast(x: f64) -> f64 {
     const LN2: f64 = std::f64::consts::LN_2;
+    const TWO52: f64 = 4_503_599_627_370_496.0;
     let bits = x.to_bits();
-    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    if m > std::f64::consts::SQRT_2 {
-        m *= 0.5;
-        e += 1;
-    }
+    // The biased exponent as an f64, via the 2^52 magic number instead of a conversion.
+    let eb = f64::from_bits(0x4330_0000_0000_0000 | ((bits >> 52) & 0x7ff)) - TWO52;
+    let m0 = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let big = m0 > std::f64::consts::SQRT_2;
+    let m = if big { m0 * 0.5 } else { m0 };
+    let e = eb - 1023.0 + if big { 1.0 } else { 0.0 };
     let s = (m - 1.0) / (m + 1.0);
     let s2 = s * s;
     let mut p = 1.0 / 17.0;
@@ -88,7 +94,7 @@ pub(crate) fn ln_fast(x: f64) -> f64 {
     p = p * s2 + 1.0 / 5.0;
     p = p * s2 + 1.0 / 3.0;
     p = p * s2 + 1.0;
-    2.0 * s * p + e as f64 * LN2
+    2.0 * s * p + e * LN2
 }
 
 /// Dot product with four independent accumulators (vectorizable, order fixed).
@@ -381,9 +387,7 @@ fn rebuild(
                 for i in 0..n0 {
                     m = m.max(col[i] + fr[i] + ln_mu0[i]);
                 }
-                for i in 0..n0 {
-                    out[i] = exp_flush(col[i] + fr[i] - m);
-                }
+                exp_shifted(out, col, fr, m);
                 let s = dot(out, &mu0);
                 let inv = 1.0 / s;
                 out.iter_mut().for_each(|x| *x *= inv);
@@ -500,17 +504,14 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
         .with_min_len(min_len(n0 * ncols, ncols.div_ceil(CHUNK)))
         .enumerate()
         .map(|(c, ((pr, zn), ce))| {
-            pr.fill(0.0);
+            let k0 = c * CHUNK;
+            let cols = &kt.data()[k0 * n0..(k0 + zn.len()) * n0];
             let mut err = 0.0;
-            let mut ok = true;
-            for (jj, znk) in zn.iter_mut().enumerate() {
-                let k = c * CHUNK + jj;
-                let col = kt.col(k);
-                let t = dot(col, &a);
+            let ok = column_block(cols, n0, &a, pr, &mut |jj, t| {
+                let k = k0 + jj;
                 err += mu[k] * (zs[k] * t - 1.0).abs();
                 if !(t > 1e-280 && t.is_finite()) {
-                    ok = false;
-                    break;
+                    return None;
                 }
                 let zk = if omega == 1.0 {
                     1.0 / t
@@ -518,12 +519,9 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
                     // z^{1−ω} t^{−ω} = (1/t) (z t)^{1−ω}
                     exp_flush((1.0 - omega) * ln_fast(zs[k] * t)) / t
                 };
-                *znk = zk;
-                let s = zk * mu[k];
-                for i in 0..n0 {
-                    pr[i] += col[i] * s;
-                }
-            }
+                zn[jj] = zk;
+                Some(zk * mu[k])
+            });
             *ce = err;
             ok
         })
@@ -532,29 +530,9 @@ fn sweep(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace, omega: f64) -> Opt
         return None;
     }
     let nch = ncols.div_ceil(CHUNK);
-    let pr = &ws.partial;
-    ws.r.copy_from_slice(&pr[..n0]);
-    for c in 1..nch {
-        for (r, x) in ws.r.iter_mut().zip(&pr[c * n0..(c + 1) * n0]) {
-            *r += x;
-        }
-    }
-    let bad = ws.r.iter().any(|r| !(*r > 1e-280 && r.is_finite()));
-    if bad {
-        return None;
-    }
-    let mut err: f64 = ws.colerr.iter().sum();
-    for i in 0..n0 {
-        err += mu0[i] * (ws.u[i] * ws.r[i] - 1.0).abs();
-    }
+    let row_err = rows_update(&ws.partial[..nch * n0], mu0, &mut ws.u, &mut ws.r, omega)?;
+    let err = ws.colerr.iter().sum::<f64>() + row_err;
     std::mem::swap(&mut ws.zs, &mut ws.z_new);
-    for i in 0..n0 {
-        ws.u[i] = if omega == 1.0 {
-            1.0 / ws.r[i]
-        } else {
-            exp_flush((1.0 - omega) * ln_fast(ws.u[i] * ws.r[i])) / ws.r[i]
-        };
-    }
     Some(err)
 }
 
@@ -741,15 +719,13 @@ fn finalize(mu0: &[f64], mu: &[f64], ws: &mut SinkhornWorkspace) -> f64 {
         .with_min_len(min_len(n0 * ncols, nch))
         .enumerate()
         .map(|(c, (pr, ce))| {
-            pr.fill(0.0);
+            let k0 = c * CHUNK;
+            let kend = ((c + 1) * CHUNK).min(ncols);
             let mut e = 0.0;
-            for k in c * CHUNK..((c + 1) * CHUNK).min(ncols) {
-                let col = kt.col(k);
-                e += mu[k] * (dot(col, mu0) - 1.0).abs();
-                for i in 0..n0 {
-                    pr[i] += col[i] * mu[k];
-                }
-            }
+            column_block(&kt.data()[k0 * n0..kend * n0], n0, mu0, pr, &mut |jj, t| {
+                e += mu[k0 + jj] * (t - 1.0).abs();
+                Some(mu[k0 + jj])
+            });
             *ce = e;
             0.0
         })
