@@ -291,14 +291,14 @@ pub fn geodesic_error_with(
     let t0 = Instant::now();
     map.validate(source, target)?;
     gt.validate(source.n_vertices(), target.n_vertices())?;
-    if let Some(c) = cache {
-        if c.n_target_vertices != target.n_vertices() {
-            return Err(crate::error::EvalError::Mismatch(format!(
-                "distance cache was computed on {} vertices, the target has {}",
-                c.n_target_vertices,
-                target.n_vertices()
-            )));
-        }
+    if let Some(c) = cache
+        && c.n_target_vertices != target.n_vertices()
+    {
+        return Err(crate::error::EvalError::Mismatch(format!(
+            "distance cache was computed on {} vertices, the target has {}",
+            c.n_target_vertices,
+            target.n_vertices()
+        )));
     }
     let norm = target.total_area().sqrt();
     let mut queries: Vec<(u32, Option<SurfacePoint>)> = gt

@@ -382,7 +382,7 @@ fn validate_config(cfg: &CnnConfig) -> Result<(Vec<LayerGeom>, usize)> {
     u32::try_from(nl)
         .ok()
         .and_then(|s| 1usize.checked_shl(s))
-        .filter(|&d| d <= cfg.side && cfg.side % d == 0)
+        .filter(|&d| d <= cfg.side && cfg.side.is_multiple_of(d))
         .ok_or_else(|| {
             invalid(
                 "side",
@@ -1535,7 +1535,7 @@ pub fn conv3x3(
 /// # Errors
 /// [`CnnError::Shape`] for a wrong length, [`CnnError::InvalidArgument`] for an odd side.
 pub fn max_pool2x2(input: &[f64], channels: usize, side: usize) -> Result<Vec<f64>> {
-    if side == 0 || side % 2 != 0 {
+    if side == 0 || !side.is_multiple_of(2) {
         return Err(invalid(
             "side",
             format!("must be even and positive, got {side}"),

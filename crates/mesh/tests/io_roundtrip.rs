@@ -127,7 +127,7 @@ fn gltf_data_uri_and_glb() {
     same(&shifted, &g, 1e-6);
     // GLB: JSON chunk + BIN chunk.
     let mut json = gltf_json("", buf.len(), m.n_vertices(), idx_off, 3 * m.n_faces()).into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     while buf.len() % 4 != 0 {

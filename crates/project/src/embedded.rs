@@ -32,7 +32,7 @@ impl EmbeddedMesh {
         if k == 0 {
             return Err(ProjectError::ZeroDimension);
         }
-        if coords.len() % k != 0 {
+        if !coords.len().is_multiple_of(k) {
             return Err(ProjectError::CoordsLength {
                 len: coords.len(),
                 k,
@@ -163,7 +163,7 @@ impl EmbeddedMesh {
 
     /// Checks a query buffer: length multiple of k and finite entries.
     pub(crate) fn check_queries(&self, queries: &[f64]) -> Result<usize> {
-        if queries.len() % self.k != 0 {
+        if !queries.len().is_multiple_of(self.k) {
             return Err(ProjectError::QueryLength {
                 len: queries.len(),
                 k: self.k,

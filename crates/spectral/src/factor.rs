@@ -176,7 +176,7 @@ impl SparseCholesky {
                 let lanes = S::F64_LANES;
                 let v = self.width / lanes;
                 assert!(
-                    self.width % lanes == 0 && (1..=4).contains(&v),
+                    self.width.is_multiple_of(lanes) && (1..=4).contains(&v),
                     "solve_interleaved: width {} is not an interleaved width",
                     self.width,
                 );

@@ -100,7 +100,7 @@ pub fn base64_encode(bytes: &[u8]) -> String {
 }
 
 fn pad4(v: &mut Vec<u8>, byte: u8) {
-    while v.len() % 4 != 0 {
+    while !v.len().is_multiple_of(4) {
         v.push(byte);
     }
 }

@@ -76,7 +76,7 @@ impl Image {
     #[track_caller]
     pub fn downsample(&self, factor: u32) -> Image {
         assert!(
-            factor > 0 && self.width % factor == 0 && self.height % factor == 0,
+            factor > 0 && self.width.is_multiple_of(factor) && self.height.is_multiple_of(factor),
             "downsample factor {factor} must divide {}x{}",
             self.width,
             self.height

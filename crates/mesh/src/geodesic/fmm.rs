@@ -365,23 +365,27 @@ impl<'a> FastMarching<'a> {
                 if st.accepted[vv] {
                     let (tv, lv) = (dist[vv], label[vv]);
                     offer(tv + s.len, lv);
-                    if ka && label[va] == lv {
-                        if let Some(x) = self.triangle(dist[va], tv, b, s.len, s.cos_a) {
-                            offer(x, lv);
-                        }
+                    if ka
+                        && label[va] == lv
+                        && let Some(x) = self.triangle(dist[va], tv, b, s.len, s.cos_a)
+                    {
+                        offer(x, lv);
                     }
-                    if kb && label[vb] == lv {
-                        if let Some(x) = self.triangle(tv, dist[vb], s.len, a, s.cos_b) {
-                            offer(x, lv);
-                        }
+                    if kb
+                        && label[vb] == lv
+                        && let Some(x) = self.triangle(tv, dist[vb], s.len, a, s.cos_b)
+                    {
+                        offer(x, lv);
                     }
                 }
             }
             None => {
-                if ka && kb && label[va] == label[vb] {
-                    if let Some(x) = self.triangle(dist[va], dist[vb], b, a, self.cos[f][c]) {
-                        offer(x, label[va]);
-                    }
+                if ka
+                    && kb
+                    && label[va] == label[vb]
+                    && let Some(x) = self.triangle(dist[va], dist[vb], b, a, self.cos[f][c])
+                {
+                    offer(x, label[va]);
                 }
             }
         }

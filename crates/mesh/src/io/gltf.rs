@@ -111,7 +111,7 @@ pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                     Some(i) => i.into_u32().collect(),
                     None => (0..pos.len() as u32).collect(),
                 };
-                if idx.len() % 3 != 0 {
+                if !idx.len().is_multiple_of(3) {
                     return Err(err(format!(
                         "mesh {} primitive {}: {} indices is not a multiple of 3",
                         mesh.index(),

@@ -94,29 +94,29 @@ pub fn read_vertex_map(
                 ),
             ));
         }
-        if let Some((_, nt)) = expect {
-            if v as usize >= nt {
-                return Err(MeshError::parse(
-                    p,
-                    format!(
-                        "line {}: vertex {v} (0-based) but the target mesh has {nt} vertices",
-                        ln + 1
-                    ),
-                ));
-            }
-        }
-        targets.push(v as u32);
-    }
-    if let Some((ns, _)) = expect {
-        if targets.len() != ns {
+        if let Some((_, nt)) = expect
+            && v as usize >= nt
+        {
             return Err(MeshError::parse(
                 p,
                 format!(
-                    "map has {} rows but the source mesh has {ns} vertices",
-                    targets.len()
+                    "line {}: vertex {v} (0-based) but the target mesh has {nt} vertices",
+                    ln + 1
                 ),
             ));
         }
+        targets.push(v as u32);
+    }
+    if let Some((ns, _)) = expect
+        && targets.len() != ns
+    {
+        return Err(MeshError::parse(
+            p,
+            format!(
+                "map has {} rows but the source mesh has {ns} vertices",
+                targets.len()
+            ),
+        ));
     }
     Ok(VertexMap { targets })
 }
@@ -285,18 +285,18 @@ pub fn read_landmarks(
             ));
         }
         let (a, b) = (v[0] - one_based as i64, v[1] - one_based as i64);
-        if let Some((s, tg)) = meshes {
-            if a < 0 || a as usize >= s.n_vertices() || b < 0 || b as usize >= tg.n_vertices() {
-                return Err(MeshError::parse(
-                    p,
-                    format!(
-                        "line {}: landmark ({a}, {b}) out of range (source has {}, target {} vertices)",
-                        ln + 1,
-                        s.n_vertices(),
-                        tg.n_vertices()
-                    ),
-                ));
-            }
+        if let Some((s, tg)) = meshes
+            && (a < 0 || a as usize >= s.n_vertices() || b < 0 || b as usize >= tg.n_vertices())
+        {
+            return Err(MeshError::parse(
+                p,
+                format!(
+                    "line {}: landmark ({a}, {b}) out of range (source has {}, target {} vertices)",
+                    ln + 1,
+                    s.n_vertices(),
+                    tg.n_vertices()
+                ),
+            ));
         }
         out.push((a as u32, b as u32));
     }

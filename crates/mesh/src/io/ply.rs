@@ -225,10 +225,8 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                     let v = reader
                         .read(prop.ty)
                         .map_err(|m| err(format!("{}: {m}", ctx())))?;
-                    if is_vertex {
-                        if let Some(d) = xyz[k] {
-                            p[d] = v;
-                        }
+                    if is_vertex && let Some(d) = xyz[k] {
+                        p[d] = v;
                     }
                 }
             }
