@@ -5,8 +5,8 @@
 //! without this the hand-written loops run on a quarter of the vector width the machines we
 //! benchmark on have. faer's GEMMs dispatch the same way internally.
 //!
-//! Results are deterministic for a given machine and thread count independent: the block
-//! structure and summation order are fixed. Machines with and without AVX2 + FMA round
+//! On a given machine results do not depend on the thread count: the block structure and the
+//! summation order are fixed. Machines with and without AVX2 + FMA round
 //! differently (an FMA rounds once), so their results differ in the last bits.
 
 /// `a·b + c`, fused when `FMA` (one rounding), plain otherwise.
@@ -328,6 +328,15 @@ mod tests {
             let mut u = u0.clone();
             let mut r = vec![0.0; n0];
             let err = rows_update(&partial, &mu0, &mut u, &mut r, omega).unwrap();
+            let (mut u2, mut r2) = (u0.clone(), vec![0.0; n0]);
+            let err2 = rows_update_impl(&partial, &mu0, &mut u2, &mut r2, omega).unwrap();
+            assert!((err2 - err).abs() <= 1e-14 * err);
+            for i in 0..n0 {
+                assert!(
+                    (u2[i] - u[i]).abs() <= 1e-14 * u[i],
+                    "baseline vs dispatched u[{i}]"
+                );
+            }
             let mut want_err = 0.0;
             for i in 0..n0 {
                 let ri: f64 = (0..nch).map(|c| partial[c * n0 + i]).sum();
@@ -359,10 +368,13 @@ mod tests {
         let col: Vec<f64> = (0..37).map(|i| -30.0 + i as f64 * 0.77).collect();
         let f: Vec<f64> = (0..37).map(|i| (i % 3) as f64 * 0.1).collect();
         let mut out = vec![0.0; 37];
+        let mut base = vec![0.0; 37];
         exp_shifted(&mut out, &col, &f, 2.5);
+        exp_shifted_impl(&mut base, &col, &f, 2.5);
         for i in 0..37 {
             let want = (col[i] + f[i] - 2.5).exp();
             assert!((out[i] - want).abs() <= 4e-16 * want, "{i}");
+            assert!((base[i] - want).abs() <= 4e-16 * want, "baseline {i}");
         }
     }
 
@@ -370,13 +382,27 @@ mod tests {
     fn column_block_stops_when_update_aborts() {
         let cols = vec![1.0; 8 * 6];
         let a = vec![1.0; 8];
-        let mut pr = vec![0.0; 8];
-        let mut seen = Vec::new();
-        let ok = column_block(&cols, 8, &a, &mut pr, &mut |k, _| {
-            seen.push(k);
-            (k != 4).then_some(1.0)
-        });
-        assert!(!ok);
-        assert_eq!(seen, vec![0, 1, 2, 3, 4]);
+        // Inside a four-column block (k = 2) and in the remainder loop (k = 4).
+        for (stop, want) in [(2usize, vec![0usize, 1, 2]), (4, vec![0, 1, 2, 3, 4])] {
+            let mut pr = vec![0.0; 8];
+            let mut seen = Vec::new();
+            let ok = column_block(&cols, 8, &a, &mut pr, &mut |k, _| {
+                seen.push(k);
+                (k != stop).then_some(1.0)
+            });
+            assert!(!ok);
+            assert_eq!(seen, want);
+        }
+    }
+
+    #[test]
+    fn empty_inputs_are_no_ops() {
+        let mut pr: Vec<f64> = Vec::new();
+        assert!(column_block(&[], 0, &[], &mut pr, &mut |_, _| None));
+        let mut pr = vec![5.0; 3];
+        assert!(column_block(&[], 3, &[1.0; 3], &mut pr, &mut |_, _| None));
+        assert_eq!(pr, vec![0.0; 3]);
+        let (mut u, mut r): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+        assert_eq!(rows_update(&[], &[], &mut u, &mut r, 1.5), Some(0.0));
     }
 }

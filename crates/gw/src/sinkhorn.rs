@@ -62,8 +62,9 @@ pub(crate) fn exp_flush(x: f64) -> f64 {
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
-    // The mantissa of t is 2^51 + k (|k| ≤ 1022), so its low 12 bits are k mod 4096 and
-    // (bits + 1023) << 52 is the exponent field of 2^k.
+    // After the clamp −1021 ≤ k ≤ 1023. The mantissa of t is 2^51 + k, so its low 12 bits are
+    // k mod 4096 (2^51 is a multiple of 4096) and (bits + 1023) << 52 is the exponent field of
+    // 2^k; the carries into the higher bits are shifted out.
     let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
     let v = p * scale;
     if x < -700.0 { 0.0 } else { v }
@@ -476,10 +477,7 @@ fn rebuild(
             .enumerate()
             .for_each(|(k, out)| {
                 let col = z.col(k);
-                let gk = gr[k];
-                for i in 0..n0 {
-                    out[i] = exp_flush(col[i] + fr[i] + gk);
-                }
+                exp_shifted(out, col, fr, -gr[k]);
             });
     }
     ws.u.fill(1.0);
@@ -578,10 +576,10 @@ pub(crate) fn project_in_place(
                             omega = 1.0;
                         }
                         rate.reset();
-                    } else if opts.adaptive {
-                        if let Some(w) = rate.push(err, omega) {
-                            omega = w;
-                        }
+                    } else if opts.adaptive
+                        && let Some(w) = rate.push(err, omega)
+                    {
+                        omega = w;
                     }
                     prev_err = err;
                     let out = |x: &f64| *x < lo || *x > hi;
