@@ -726,6 +726,9 @@ fn table5_learning(args: &[&str]) -> R<()> {
     let siamese_points = parse_usize(args, "--points", 300)?;
     let siamese_side = parse_usize(args, "--side", 16)?;
     let siamese_splits = parse_usize(args, "--splits", 3)?;
+    // Splits first..first+count of the same seeded sequence, so a long run can be continued
+    // over further splits in a later session (its section is written beside the first one's).
+    let first_split = parse_usize(args, "--first-split", 0)?;
     let points = siamese_points;
     // The thesis-size run (1000 points, 32 × 32) gets its own section beside the reduced one.
     let full = siamese_points >= 1000 && siamese_side >= 32;
@@ -755,11 +758,13 @@ fn table5_learning(args: &[&str]) -> R<()> {
             &|_, _| {},
         )
         .map_err(s)?;
-        let splits = repeated_splits(&labels, 0.5, siamese_splits, 1000).map_err(s)?;
+        let splits = repeated_splits(&labels, 0.5, first_split + siamese_splits, 1000)
+            .map_err(s)?
+            .split_off(first_split);
         let (mut a0, mut m0, mut a1, mut m1) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut losses = Vec::new();
         let tl = Instant::now();
-        for (si, sp) in splits.iter().enumerate() {
+        for (si, sp) in (first_split..).zip(&splits) {
             for learn in [false, true] {
                 let train_refs: Vec<&PreparedShape> = sp.train.iter().map(|&i| &small[i]).collect();
                 let tr_lab: Vec<usize> = sp.train.iter().map(|&i| labels[i]).collect();
@@ -843,27 +848,41 @@ fn table5_learning(args: &[&str]) -> R<()> {
         .ok();
     }
     let mut md = String::new();
-    let (section, title) = if full {
+    let (mut section, mut title) = if full {
         (
-            "53b_table5-learning-full",
-            "## table5-learning (thesis size): metric learning on TOSCA\n",
+            "53b_table5-learning-full".to_string(),
+            "## table5-learning (thesis size): metric learning on TOSCA".to_string(),
         )
     } else {
         (
-            "53_table5-learning",
-            "## table5-learning: metric learning on TOSCA\n",
+            "53_table5-learning".to_string(),
+            "## table5-learning: metric learning on TOSCA".to_string(),
         )
     };
-    writeln!(md, "{title}").ok();
+    let mut first_flag = String::new();
+    if first_split > 0 {
+        section.push_str(&format!("-from{first_split}"));
+        title.push_str(&if siamese_splits == 1 {
+            format!(", split {first_split} of the same sequence")
+        } else {
+            format!(
+                ", splits {first_split}–{} of the same sequence",
+                first_split + siamese_splits - 1
+            )
+        });
+        first_flag = format!(" --first-split {first_split}");
+    }
+    writeln!(md, "{title}\n").ok();
     writeln!(
         md,
         "`cargo xtask repro table5 --learning --points {siamese_points} --side {siamese_side} \
-         --siamese-epochs {siamese_epochs} --splits {siamese_splits} --epochs {epochs}` ({:.0} s).",
+         --siamese-epochs {siamese_epochs} --splits {siamese_splits}{first_flag} --epochs {epochs}` \
+         ({:.0} s).",
         t0.elapsed().as_secs_f64()
     )
     .ok();
     md.push_str(&learn_note);
-    write_section(section, &md)?;
+    write_section(&section, &md)?;
     eprintln!("{md}");
     Ok(())
 }
