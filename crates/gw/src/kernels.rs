@@ -9,6 +9,32 @@
 //! summation order are fixed. Machines with and without AVX2 + FMA round
 //! differently (an FMA rounds once), so their results differ in the last bits.
 
+/// Defines `pub(crate) fn $name(args) -> ret`, which runs `$fast` compiled with AVX2 + FMA when
+/// the CPU has both and `$base` (compiled for the crate's baseline target) otherwise.
+macro_rules! dispatched {
+    ($(#[$meta:meta])*
+     $name:ident / $avx:ident => $base:expr, $fast:expr,
+     ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty) => {
+        $(#[$meta])*
+        pub(crate) fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only
+                // requirement of a `target_feature` function.
+                #[allow(unsafe_code)]
+                return unsafe { $avx($($arg),*) };
+            }
+            $base($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn $avx($($arg: $ty),*) -> $ret {
+            $fast($($arg),*)
+        }
+    };
+}
+
 /// `a·b + c`, fused when `FMA` (one rounding), plain otherwise.
 #[inline(always)]
 fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
@@ -71,41 +97,16 @@ fn dot4<const FMA: bool>(c: [&[f64]; 4], a: &[f64]) -> [f64; 4] {
     out
 }
 
-/// One block of columns of a fused Sinkhorn sweep on the stabilized kernel.
-///
-/// For every column k of `cols` (column-major, `n0` rows each) it computes t_k = colₖ · `a`,
-/// calls `update(k, t_k)`, which returns the column's weight s_k (or `None` to abort), and
-/// accumulates `pr += Σ_k s_k colₖ`. Columns are taken four at a time, so `a` and `pr` are
-/// read once per four columns. `pr` is overwritten. Returns `false` if `update` aborted.
-pub(crate) fn column_block(
-    cols: &[f64],
-    n0: usize,
-    a: &[f64],
-    pr: &mut [f64],
-    update: &mut dyn FnMut(usize, f64) -> Option<f64>,
-) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only
-            // requirement of a `target_feature` function.
-            #[allow(unsafe_code)]
-            return unsafe { column_block_avx2(cols, n0, a, pr, update) };
-        }
-    }
-    column_block_impl::<false>(cols, n0, a, pr, update)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn column_block_avx2(
-    cols: &[f64],
-    n0: usize,
-    a: &[f64],
-    pr: &mut [f64],
-    update: &mut dyn FnMut(usize, f64) -> Option<f64>,
-) -> bool {
-    column_block_impl::<true>(cols, n0, a, pr, update)
+dispatched! {
+    /// One block of columns of a fused Sinkhorn sweep on the stabilized kernel.
+    ///
+    /// For every column k of `cols` (column-major, `n0` rows each) it computes t_k = colₖ · `a`,
+    /// calls `update(k, t_k)`, which returns the column's weight s_k (or `None` to abort), and
+    /// accumulates `pr += Σ_k s_k colₖ`. Columns are taken four at a time, so `a` and `pr` are
+    /// read once per four columns. `pr` is overwritten. Returns `false` if `update` aborted.
+    column_block / column_block_avx2 => column_block_impl::<false>, column_block_impl::<true>,
+    (cols: &[f64], n0: usize, a: &[f64], pr: &mut [f64],
+     update: &mut dyn FnMut(usize, f64) -> Option<f64>) -> bool
 }
 
 #[inline(always)]
@@ -153,24 +154,11 @@ fn column_block_impl<const FMA: bool>(
     true
 }
 
-/// `out[i] = exp_flush(col[i] + f[i] − shift)` (the kernel rebuild of the stabilized Sinkhorn
-/// iteration), vectorized with the same run-time dispatch as [`column_block`].
-pub(crate) fn exp_shifted(out: &mut [f64], col: &[f64], f: &[f64], shift: f64) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            #[allow(unsafe_code)]
-            return unsafe { exp_shifted_avx2(out, col, f, shift) };
-        }
-    }
-    exp_shifted_impl(out, col, f, shift);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn exp_shifted_avx2(out: &mut [f64], col: &[f64], f: &[f64], shift: f64) {
-    exp_shifted_impl(out, col, f, shift);
+dispatched! {
+    /// `out[i] = exp_flush(col[i] + f[i] − shift)` (the kernel rebuild of the stabilized Sinkhorn
+    /// iteration), vectorized with the same run-time dispatch as [`column_block`].
+    exp_shifted / exp_shifted_avx2 => exp_shifted_impl, exp_shifted_impl,
+    (out: &mut [f64], col: &[f64], f: &[f64], shift: f64) -> ()
 }
 
 #[inline(always)]
@@ -180,38 +168,13 @@ fn exp_shifted_impl(out: &mut [f64], col: &[f64], f: &[f64], shift: f64) {
     }
 }
 
-/// Row half of a fused sweep: `r = Σ_c partial[c·n0..(c+1)·n0]` (chunks summed in order), then,
-/// unless some r_i is not in (1e-280, ∞) (returns `None`, `u` untouched), the row violation
-/// Σ_i μ0_i |u_i r_i − 1| of the state before the update, and the over-relaxed update
-/// u_i ← u_i^{1−ω} r_i^{−ω} (u_i ← 1/r_i when ω = 1).
-pub(crate) fn rows_update(
-    partial: &[f64],
-    mu0: &[f64],
-    u: &mut [f64],
-    r: &mut [f64],
-    omega: f64,
-) -> Option<f64> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            #[allow(unsafe_code)]
-            return unsafe { rows_update_avx2(partial, mu0, u, r, omega) };
-        }
-    }
-    rows_update_impl(partial, mu0, u, r, omega)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn rows_update_avx2(
-    partial: &[f64],
-    mu0: &[f64],
-    u: &mut [f64],
-    r: &mut [f64],
-    omega: f64,
-) -> Option<f64> {
-    rows_update_impl(partial, mu0, u, r, omega)
+dispatched! {
+    /// Row half of a fused sweep: `r = Σ_c partial[c·n0..(c+1)·n0]` (chunks summed in order), then,
+    /// unless some r_i is not in (1e-280, ∞) (returns `None`, `u` untouched), the row violation
+    /// Σ_i μ0_i |u_i r_i − 1| of the state before the update, and the over-relaxed update
+    /// u_i ← u_i^{1−ω} r_i^{−ω} (u_i ← 1/r_i when ω = 1).
+    rows_update / rows_update_avx2 => rows_update_impl, rows_update_impl,
+    (partial: &[f64], mu0: &[f64], u: &mut [f64], r: &mut [f64], omega: f64) -> Option<f64>
 }
 
 #[inline(always)]
