@@ -313,17 +313,25 @@ mod tests {
             }
             assert!((err - want_err).abs() <= 1e-14 * want_err);
         }
-        let mut zero = partial.clone();
-        zero[5] = 0.0;
-        zero[n0 + 5] = 0.0;
-        zero[2 * n0 + 5] = 0.0;
-        let mut u = vec![1.0; n0];
-        let mut r = vec![0.0; n0];
-        assert!(rows_update(&zero, &mu0, &mut u, &mut r, 1.0).is_none());
-        assert!(
-            u.iter().all(|x| *x == 1.0),
-            "u must be untouched on failure"
-        );
+        // A zero, NaN, infinite or negative row sum aborts and leaves u untouched.
+        for bad in [0.0, f64::NAN, f64::INFINITY, -1.0] {
+            let mut p = partial.clone();
+            p[5] = bad;
+            if bad == 0.0 || bad == -1.0 {
+                p[n0 + 5] = 0.0;
+                p[2 * n0 + 5] = 0.0;
+            }
+            let mut u = vec![1.0; n0];
+            let mut r = vec![0.0; n0];
+            assert!(
+                rows_update(&p, &mu0, &mut u, &mut r, 1.0).is_none(),
+                "row sum {bad}"
+            );
+            assert!(
+                u.iter().all(|x| *x == 1.0),
+                "u must be untouched on failure ({bad})"
+            );
+        }
     }
 
     #[test]
