@@ -158,6 +158,11 @@ fn pulled_back_colors(
             c
         })
         .collect();
+    vertex_colors(mesh, positions, &sample_col)
+}
+
+/// Per-vertex colours: each vertex takes the colour of its nearest sample point.
+fn vertex_colors(mesh: &TriMesh, positions: &[[f64; 3]], sample_col: &[[f64; 3]]) -> Vec<[f64; 3]> {
     mesh.vertices()
         .par_iter()
         .map(|v| {
@@ -171,6 +176,53 @@ fn pulled_back_colors(
             sample_col[best.1]
         })
         .collect()
+}
+
+/// Grey (0) to red (1) for an indicator-like function scaled by its maximum.
+fn indicator_colors(values: &[f64]) -> Vec<[f64; 3]> {
+    let m = values.iter().copied().fold(0.0f64, f64::max).max(1e-300);
+    values
+        .iter()
+        .map(|&x| {
+            let t = (x / m).clamp(0.0, 1.0);
+            [0.75 + 0.25 * t, 0.75 * (1.0 - t), 0.75 * (1.0 - t)]
+        })
+        .collect()
+}
+
+/// Transfers a function on the samples of shape a to the samples of shape b through the
+/// common grid: f_b = Γ_bᵀ \[μ0\] Γ_a \[μ_a\] f_a (the layer's image f0 = Γ_a\[μ_a\]f_a, read
+/// back on b by its fuzzy map). Constants map to constants since Γ_bᵀμ0 = 1.
+fn transfer_through_grid(
+    gamma_a: &Mat<f64>,
+    mu_a: &[f64],
+    f_a: &[f64],
+    gamma_b: &Mat<f64>,
+    mu0: &[f64],
+) -> Vec<f64> {
+    let n0 = gamma_a.nrows();
+    let f0: Vec<f64> = (0..n0)
+        .map(|p| {
+            (0..f_a.len())
+                .map(|k| gamma_a[(p, k)] * mu_a[k] * f_a[k])
+                .sum()
+        })
+        .collect();
+    (0..gamma_b.ncols())
+        .map(|l| (0..n0).map(|p| gamma_b[(p, l)] * mu0[p] * f0[p]).sum())
+        .collect()
+}
+
+/// Samples within normalized geodesic distance `r` of the highest sample (z-up TOSCA: the
+/// centaur's human head, the standing horse's head).
+fn top_region(sh: &PreparedShape, r: f64) -> (usize, Vec<bool>) {
+    let top = (0..sh.positions.len())
+        .max_by(|&a, &b| sh.positions[a][2].total_cmp(&sh.positions[b][2]))
+        .unwrap_or(0);
+    let inside = (0..sh.positions.len())
+        .map(|k| sh.d[(top, k)] < r)
+        .collect();
+    (top, inside)
 }
 
 fn render_colored(mesh: &TriMesh, colors: &[[f64; 3]], frame: Frame, view: View) -> R<Image> {
@@ -501,8 +553,11 @@ fn images_and_maps(
 /// fig5.3/5.4 analogue: optimize D0 so that a centaur and a horse give similar images.
 fn fig5_4(args: &[&str]) -> R<()> {
     let points = parse_usize(args, "--points", 500)?;
-    let epochs = parse_usize(args, "--epochs", 30)?;
+    let epochs = parse_usize(args, "--epochs", 100)?;
     let side = parse_usize(args, "--side", 32)?;
+    // Geodesic radius (fraction of the shape's diameter) of the head indicator.
+    let radius_pct = parse_usize(args, "--radius-pct", 15)?;
+    let radius = radius_pct as f64 / 100.0;
     let t0 = Instant::now();
     let root = crate::data::data_root();
     let paths = DatasetPaths::new(&root, EvalDataset::ToscaIso5k);
@@ -605,6 +660,53 @@ fn fig5_4(args: &[&str]) -> R<()> {
         }
     }
     write_rows(&rows, "fig5_4_metric_learning.png")?;
+    // Fig. 5.4's test: an indicator of the centaur's head carried to the horse through the
+    // grid, with each metric. The horse's head region is found the same way (around its
+    // highest sample); the share of the transferred mass landing there is compared with the
+    // region's share of the horse's area, which is what a map that ignores the geometry gives.
+    let (top_c, in_c) = top_region(&shapes[0], radius);
+    let (_, in_h) = top_region(&shapes[1], radius);
+    let ind: Vec<f64> = in_c.iter().map(|&b| f64::from(u8::from(b))).collect();
+    let chance: f64 = (0..in_h.len())
+        .filter(|&l| in_h[l])
+        .map(|l| shapes[1].mu[l])
+        .sum();
+    let head_share = |f: &[f64]| -> f64 {
+        let tot: f64 = f.iter().zip(&shapes[1].mu).map(|(x, m)| x * m).sum();
+        let hit: f64 = (0..f.len())
+            .filter(|&l| in_h[l])
+            .map(|l| f[l] * shapes[1].mu[l])
+            .sum();
+        hit / tot
+    };
+    let mut ind_tiles = vec![render_colored(
+        &meshes[0],
+        &vertex_colors(&meshes[0], &shapes[0].positions, &indicator_colors(&ind)),
+        Frame::z_up(),
+        View::Side,
+    )?];
+    let mut shares = Vec::new();
+    for states in [&states_before, &states_after] {
+        let f_h = transfer_through_grid(
+            &states[0].gamma,
+            &shapes[0].mu,
+            &ind,
+            &states[1].gamma,
+            &mu0,
+        );
+        shares.push(head_share(&f_h));
+        ind_tiles.push(render_colored(
+            &meshes[1],
+            &vertex_colors(&meshes[1], &shapes[1].positions, &indicator_colors(&f_h)),
+            Frame::z_up(),
+            View::Side,
+        )?);
+    }
+    write_rows(&[hrow(&ind_tiles)], "fig5_4_indicator.png")?;
+    let centaur_share: f64 = (0..in_c.len())
+        .filter(|&k| in_c[k])
+        .map(|k| shapes[0].mu[k])
+        .sum();
     let elapsed = t0.elapsed().as_secs_f64();
     let first = hist.epoch_losses.first().copied().unwrap_or(f64::NAN);
     let best = hist.epoch_losses[hist.kept_epoch];
@@ -616,7 +718,7 @@ fn fig5_4(args: &[&str]) -> R<()> {
     .ok();
     writeln!(
         md,
-        "`cargo xtask repro fig5.4 --points {points} --epochs {epochs} --side {side}` \
+        "`cargo xtask repro fig5.4 --points {points} --epochs {epochs} --side {side} --radius-pct {radius_pct}` \
          ({elapsed:.0} s, metric learning {learn_s:.0} s). TOSCA centaur0 and horse0 (two \
          classes, no isometry between them) are sampled to {points} points with GC, CF and \
          WKS features (standardized on the pair) and mapped to the {side}×{side} distorted grid; \
@@ -647,6 +749,25 @@ fn fig5_4(args: &[&str]) -> R<()> {
         100.0 * (held.1 / held.0 - 1.0)
     )
     .ok();
+    writeln!(
+        md,
+        "\n**Transferred indicator (Fig. 5.4's test).** The indicator of the centaur's head \
+         (the {} samples within geodesic distance {radius} of the diameter from its highest \
+         sample {top_c}, {:.1} % of its area) is carried to horse0 through the grid, \
+         f_horse = Γ_horseᵀ[μ0] Γ_centaur[μ_centaur] f, with each metric. The horse's head \
+         region is defined the same way around its highest sample and holds {:.1} % of its \
+         area, which is the share a map that ignores the geometry would put there. Share of \
+         the transferred mass on the horse's head: grid D0 {:.1} %, learned D0 {:.1} %. \
+         Left to right: the indicator on centaur0, its transfer with the grid D0, with the \
+         learned D0 (red = the function's maximum).\n",
+        ind.iter().filter(|&&x| x > 0.0).count(),
+        100.0 * centaur_share,
+        100.0 * chance,
+        100.0 * shares[0],
+        100.0 * shares[1]
+    )
+    .ok();
+    writeln!(md, "![fig5.4 indicator](figures/fig5_4_indicator.png)").ok();
     write_section("51_fig5.4", &md)?;
     eprintln!("{md}");
     Ok(())

@@ -1,14 +1,18 @@
 //! `noniso gw SRC [TGT | --grid 32] -o plan.npy`: entropic Gromov–Wasserstein (thesis ch. 5,
 //! Alg. C.1) between a shape sampled as in §5.2.2 (n points, 5-NN graph geodesics normalized by
 //! their maximum, cluster-area measure) and another shape or the distorted 32 × 32 grid of the
-//! metric alignment layer. Writes the plan Γ (n0 × n, target rows) as `.npy`.
+//! metric alignment layer. Writes the plan as `.npy` (n0 × n, target rows): by default the
+//! density Γ of the thesis (Γμ = 1, Γᵀμ0 = 1), with `--coupling` the coupling π = \[μ0\]Γ\[μ\]
+//! (POT's `T`, marginals μ0 and μ). `--samples FILE.npz` writes the sample points the columns
+//! (and, for a mesh target, the rows) refer to.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use noniso_gw::{
-    GridOptions, GwOptions, GwProblem, SamplingOptions, entropic_gw, grid_metric, sample_shape,
+    GridOptions, GwOptions, GwProblem, SampledShape, SamplingOptions, distorted_grid_points,
+    entropic_gw, grid_metric, sample_shape,
 };
 use serde_json::json;
 
@@ -43,9 +47,24 @@ pub struct Args {
     /// verbatim).
     #[arg(long)]
     pub omega: Option<f64>,
-    /// Output plan (.npy, n0 × n).
+    /// Proximal step η ∈ (0, 1] of Alg. C.1 (1 = the fixed-point iteration).
+    #[arg(long, default_value_t = 1.0)]
+    pub eta: f64,
+    /// Stop early once ‖π^i − π^{i−1}‖₁ falls below this (0 = always run --iterations).
+    #[arg(long, default_value_t = 0.0)]
+    pub tol: f64,
+    /// Output plan (.npy, n0 × n): the density Γ (Γμ = 1, Γᵀμ0 = 1) unless --coupling.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write the coupling π = [μ0]Γ[μ] (POT's `T`, marginals μ0 and μ) instead of Γ.
+    #[arg(long)]
+    pub coupling: bool,
+    /// Also write the samples as .npz: `source_positions` (n × 3, in the unit-area frame the
+    /// command works in), `source_faces` (n, 0-based face of each sample), `source_bary`
+    /// (n × 3, weights of the face's corners), `source_mu` (n), and the same `target_*` arrays
+    /// for a mesh target or `grid_positions` (n0 × 2) and `grid_mu` (n0) for --grid.
+    #[arg(long)]
+    pub samples: Option<PathBuf>,
     /// Print a JSON report.
     #[arg(long)]
     pub json: bool,
@@ -59,16 +78,31 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     so.n = a.points;
     let src = crate::common::load_mesh(&a.src, &a.mesh_flags)?;
     let s = sample_shape(&src, &so)?;
+    if !(a.eta > 0.0 && a.eta <= 1.0) {
+        return Err(format!("--eta must lie in (0, 1], got {}", a.eta).into());
+    }
+    if !(a.tol >= 0.0 && a.tol.is_finite()) {
+        return Err(format!("--tol must be finite and >= 0, got {}", a.tol).into());
+    }
+    let mut sample_arrays: Vec<(String, Vec<usize>, Vec<f64>)> = sample_arrays_of("source", &s);
     let (d0, mu0, target) = match (&a.tgt, a.grid) {
         (Some(t), None) => {
             let m = crate::common::load_mesh(t, &a.mesh_flags)?;
             let ts = sample_shape(&m, &so)?;
+            sample_arrays.extend(sample_arrays_of("target", &ts));
             (ts.d, ts.mu, t.display().to_string())
         }
         (None, Some(side)) => {
             let mut go = GridOptions::default();
             go.side = side;
             let (d, mu) = grid_metric(&go);
+            let pts = distorted_grid_points(&go);
+            sample_arrays.push((
+                "grid_positions".into(),
+                vec![pts.len(), 2],
+                pts.iter().flatten().copied().collect(),
+            ));
+            sample_arrays.push(("grid_mu".into(), vec![mu.len()], mu.clone()));
             (d, mu, format!("grid {side}x{side}"))
         }
         _ => return Err("give a target mesh or --grid SIDE".into()),
@@ -78,6 +112,8 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     go.alpha = a.alpha;
     go.iterations = a.iterations;
     go.mixed_precision = !a.exact_f64;
+    go.eta = a.eta;
+    go.tol = a.tol;
     if let Some(w) = a.omega {
         go.sinkhorn.overrelaxation = w;
         go.sinkhorn.adaptive = false;
@@ -86,13 +122,27 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let t = Instant::now();
     let r = entropic_gw(&p, None, &go)?;
     let t_gw = t.elapsed().as_secs_f64();
-    write_fmap(&a.output, &r.gamma)?;
+    let plan = if a.coupling {
+        r.coupling(&mu0, &s.mu)
+    } else {
+        r.gamma.clone()
+    };
+    write_fmap(&a.output, &plan)?;
+    if let Some(path) = &a.samples {
+        let refs: Vec<(&str, &[usize], &[f64])> = sample_arrays
+            .iter()
+            .map(|(n, sh, d)| (n.as_str(), sh.as_slice(), d.as_slice()))
+            .collect();
+        noniso_mesh::io::npy::write_npz(path, &refs)?;
+    }
     let out = json!({
         "source": a.src.display().to_string(),
         "target": target,
         "n": s.d.nrows(),
         "n0": d0.nrows(),
         "alpha": a.alpha,
+        "eta": a.eta,
+        "tol": a.tol,
         "gw_objective": r.gw_loss,
         "entropy": r.entropy,
         "iterations": r.info.iterations,
@@ -100,8 +150,15 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         "converged": r.info.all_projections_converged,
         "precision": if a.exact_f64 { "f64" } else { "mixed (f32 increments, f64 refresh every 10 iterations or 0.1 accumulated change)" },
         "sinkhorn_overrelaxation": r.info.history.last().map(|h| h.sinkhorn.overrelaxation),
+        "stopped_early": r.info.stopped_early,
         "plan_shape": [r.gamma.nrows(), r.gamma.ncols()],
+        "plan_kind": if a.coupling {
+            "coupling pi = diag(mu0) Gamma diag(mu): rows sum to mu0, columns to mu"
+        } else {
+            "density Gamma: Gamma mu = 1, Gamma^T mu0 = 1; coupling pi = diag(mu0) Gamma diag(mu)"
+        },
         "output": a.output.display().to_string(),
+        "samples": a.samples.as_ref().map(|p| p.display().to_string()),
         "timings": {"setup_s": t_setup, "gw_s": t_gw, "total_s": t0.elapsed().as_secs_f64()},
     });
     if a.json {
@@ -119,4 +176,27 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The `.npz` arrays describing one sampled shape (prefix `source` or `target`).
+fn sample_arrays_of(prefix: &str, s: &SampledShape) -> Vec<(String, Vec<usize>, Vec<f64>)> {
+    let n = s.points.len();
+    vec![
+        (
+            format!("{prefix}_positions"),
+            vec![n, 3],
+            s.positions.iter().flatten().copied().collect(),
+        ),
+        (
+            format!("{prefix}_faces"),
+            vec![n],
+            s.points.iter().map(|p| f64::from(p.face)).collect(),
+        ),
+        (
+            format!("{prefix}_bary"),
+            vec![n, 3],
+            s.points.iter().flat_map(|p| p.bary).collect(),
+        ),
+        (format!("{prefix}_mu"), vec![n], s.mu.clone()),
+    ]
 }

@@ -197,6 +197,80 @@ fn gw_plan_between_a_shape_and_the_grid() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("omega"));
+    let bad = bin()
+        .arg("gw")
+        .arg(fixture("bumpy_sphere.off"))
+        .args(["--grid", "8", "--points", "60", "--eta", "0", "-o"])
+        .arg(tmp("bad.npy"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--eta"));
+    // --coupling writes π = [μ0]Γ[μ] of the same run; --samples says what the rows and
+    // columns are: grid cells, and surface points given by face + barycentric weights.
+    let (outc, samples) = (tmp("coupling.npy"), tmp("samples.npz"));
+    let vc = json(
+        &bin()
+            .arg("gw")
+            .arg(fixture("bumpy_sphere.off"))
+            .args(["--grid", "8", "--points", "60", "--iterations", "10"])
+            .args(["--coupling", "--json", "--samples"])
+            .arg(&samples)
+            .arg("-o")
+            .arg(&outc)
+            .output()
+            .unwrap(),
+    );
+    assert!(vc["plan_kind"].as_str().unwrap().starts_with("coupling"));
+    assert!(v["plan_kind"].as_str().unwrap().starts_with("density"));
+    let pi = noniso_mesh::io::npy::read_npy(&outc).unwrap();
+    let arrays = noniso_mesh::io::npy::read_npz(&samples).unwrap();
+    let get = |name: &str| {
+        arrays
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("{name} missing"))
+            .1
+            .clone()
+    };
+    let (mu0, mu) = (get("grid_mu"), get("source_mu"));
+    assert_eq!(get("grid_positions").shape, vec![64, 2]);
+    assert_eq!(mu.shape, vec![60]);
+    for i in 0..64 {
+        let mut row = 0.0;
+        for k in 0..60 {
+            let want = mu0.data[i] * plan.data[i * 60 + k] * mu.data[k];
+            assert!((pi.data[i * 60 + k] - want).abs() <= 1e-12 * want.max(1e-300));
+            row += pi.data[i * 60 + k];
+        }
+        assert!(
+            (row - mu0.data[i]).abs() < 1e-6 * mu0.data[i],
+            "row {i}: {row}"
+        );
+    }
+    // Positions are in the frame the CLI works in: the mesh scaled to unit area.
+    let mesh = noniso_mesh::io::read_mesh(fixture("bumpy_sphere.off"))
+        .unwrap()
+        .scaled_to_unit_area()
+        .0;
+    let (pos, faces, bary) = (
+        get("source_positions"),
+        get("source_faces"),
+        get("source_bary"),
+    );
+    assert_eq!(
+        (pos.shape.clone(), bary.shape.clone()),
+        (vec![60, 3], vec![60, 3])
+    );
+    for k in 0..60 {
+        let f = mesh.faces()[faces.data[k] as usize];
+        for c in 0..3 {
+            let x: f64 = (0..3)
+                .map(|j| bary.data[3 * k + j] * mesh.vertices()[f[j] as usize][c])
+                .sum();
+            assert!((x - pos.data[3 * k + c]).abs() < 1e-9, "sample {k}");
+        }
+    }
 }
 
 /// A dataset folder of fixture copies `s{i}.off` with their classes in `labels.txt`.
