@@ -160,10 +160,9 @@ fn prepare(
     ds: &Dataset,
     idx: &[usize],
     prep: &PrepOptions,
-    quiet: bool,
 ) -> Result<Vec<PreparedShape>, CliError> {
     let items = items(ds, idx);
-    let pb = hidden_or(quiet, items.len(), "shapes");
+    let pb = progress(items.len() as u64, "shapes");
     let out = prepare_shapes(&items, prep, &|d, _| pb.set_position(d as u64))?;
     pb.finish_and_clear();
     Ok(out)
@@ -191,8 +190,8 @@ fn parse_representation(s: &str) -> Result<Representation, CliError> {
     }
 }
 
-fn hidden_or(quiet: bool, len: usize, what: &'static str) -> indicatif::ProgressBar {
-    if quiet {
+fn hidden_or(hide: bool, len: usize, what: &'static str) -> indicatif::ProgressBar {
+    if hide {
         indicatif::ProgressBar::hidden()
     } else {
         progress(len as u64, what)
@@ -206,12 +205,11 @@ fn prepare_gi(
     model_features: &noniso_gw::FeatureOptions,
     side: usize,
     repair: bool,
-    quiet: bool,
 ) -> Result<Vec<GeometryImageShape>, CliError> {
     let items = items(ds, idx);
     let mut gi = GeometryImageOptions::default();
     gi.side = side;
-    let pb = hidden_or(quiet, items.len(), "geometry images");
+    let pb = progress(items.len() as u64, "geometry images");
     let out = prepare_geometry_images(&items, model_features, &gi, repair, &|d, _| {
         pb.set_position(d as u64)
     })?;
@@ -271,7 +269,6 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     } else {
         stratified_split(&labels, a.train_fraction, a.seed)?.train
     };
-    let quiet = a.data.json;
     let train_labels: Vec<usize> = split_train.iter().map(|&i| labels[i]).collect();
     let mut o = GwcnnOptions::default();
     o.grid = grid;
@@ -304,33 +301,37 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             prep.features.features = features.clone();
             prep.distance = distance;
             prep.repair = a.data.repair;
-            Prepared::Gw(prepare(&ds, &split_train, &prep, quiet)?)
+            Prepared::Gw(prepare(&ds, &split_train, &prep)?)
         }
         Representation::GeometryImage => {
             let mut fo = noniso_gw::FeatureOptions::default();
             fo.features = features.clone();
-            Prepared::Gi(prepare_gi(
-                &ds,
-                &split_train,
-                &fo,
-                a.side,
-                a.data.repair,
-                quiet,
-            )?)
+            Prepared::Gi(prepare_gi(&ds, &split_train, &fo, a.side, a.data.repair)?)
         }
     };
     let prep_s = tp.elapsed().as_secs_f64();
-    let pb_s = hidden_or(quiet || siamese_epochs == 0, siamese_epochs, "metric");
-    let pb_c = hidden_or(quiet, a.epochs, "classifier");
+    // Bars go to stderr and hide themselves off a terminal, so --json output stays clean.
+    let pb_s = hidden_or(siamese_epochs == 0, siamese_epochs, "metric");
+    let pb_c = progress(a.epochs as u64, "classifier");
+    // The GW maps of the training shapes (once for the automatic margin, once for the
+    // classifier's images): a fresh bar for each pass.
+    let mut pb_m: Option<indicatif::ProgressBar> = None;
     let mut on_stage = |s| match s {
-        Stage::Mapping(..) => {}
+        Stage::Mapping(d, n) => {
+            let bar = pb_m.get_or_insert_with(|| progress(n as u64, "mapping"));
+            bar.set_position(d as u64);
+            if d >= n {
+                bar.finish_and_clear();
+                pb_m = None;
+            }
+        }
         Stage::Siamese(e, _, l) => {
             pb_s.set_position(e as u64 + 1);
             pb_s.set_message(format!("loss {l:.3}"));
         }
         Stage::Classifier(e, _, l, acc) => {
             pb_c.set_position(e as u64 + 1);
-            pb_c.set_message(format!("{l:.3} / {acc:.2}"));
+            pb_c.set_message(format!("loss {l:.3}, train acc {acc:.2}"));
         }
     };
     let (model, report, gi_quality) = match &prepared {
@@ -453,7 +454,6 @@ fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
     if test.is_empty() {
         return Err("no test shapes: every shape of the dataset was used for training (pass --all to score them anyway)".into());
     }
-    let quiet = a.data.json;
     // Retrieval ranks every shape of the dataset, so all of them are mapped.
     let pred = match model.representation {
         Representation::Gw => {
@@ -462,16 +462,16 @@ fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
             prep.features = model.feature_options()?;
             prep.distance = model.distance;
             prep.repair = a.data.repair;
-            let shapes = prepare(&ds, &all, &prep, quiet)?;
+            let shapes = prepare(&ds, &all, &prep)?;
             let refs: Vec<&PreparedShape> = shapes.iter().collect();
-            let pb = hidden_or(quiet, refs.len(), "mapping");
+            let pb = progress(refs.len() as u64, "mapping");
             let pred = predict(&model, &refs, &|d, _| pb.set_position(d as u64))?;
             pb.finish_and_clear();
             pred
         }
         Representation::GeometryImage => {
             let fo = model.feature_options()?;
-            let shapes = prepare_gi(&ds, &all, &fo, model.side, a.data.repair, quiet)?;
+            let shapes = prepare_gi(&ds, &all, &fo, model.side, a.data.repair)?;
             let refs: Vec<&GeometryImageShape> = shapes.iter().collect();
             predict_geometry_images(&model, &refs)?
         }

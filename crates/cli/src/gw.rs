@@ -12,12 +12,12 @@ use std::time::Instant;
 
 use noniso_gw::{
     GridOptions, GwOptions, GwProblem, SampledShape, SamplingOptions, distorted_grid_points,
-    entropic_gw, grid_metric, sample_shape,
+    entropic_gw_with_progress, grid_metric, sample_shape,
 };
 use serde_json::json;
 
 use crate::common::{MeshFlags, write_fmap};
-use crate::util::{CliError, print_json};
+use crate::util::{CliError, print_json, progress};
 
 /// Arguments of `noniso gw`.
 #[derive(Debug, clap::Args)]
@@ -120,7 +120,15 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     }
     let p = GwProblem::new(d0.as_ref(), s.d.as_ref(), &mu0, &s.mu)?;
     let t = Instant::now();
-    let r = entropic_gw(&p, None, &go)?;
+    let pb = progress(go.iterations as u64, "gw");
+    let r = entropic_gw_with_progress(&p, None, &go, &mut |i, h| {
+        pb.set_position(i as u64);
+        pb.set_message(format!(
+            "{} sweeps, change {:.2e}",
+            h.sinkhorn.iterations, h.change
+        ));
+    })?;
+    pb.finish_and_clear();
     let t_gw = t.elapsed().as_secs_f64();
     let plan = if a.coupling {
         r.coupling(&mu0, &s.mu)

@@ -21,11 +21,11 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     let pb = indicatif::ProgressBar::new(len);
     pb.set_style(
         indicatif::ProgressStyle::with_template(
-            "{msg:>12} [{bar:40}] {pos}/{len} {elapsed_precise}",
+            "{prefix:>12} [{bar:40}] {pos}/{len} {elapsed_precise} {msg}",
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
-    pb.set_message(what.to_string());
+    pb.set_prefix(what.to_string());
     pb
 }

@@ -63,6 +63,18 @@ pub enum GwError {
         /// Details.
         reason: String,
     },
+    /// A Sinkhorn projection stopped before its tolerance where a fixed point is required.
+    #[error(
+        "the Sinkhorn projection of GW iteration {iteration} stopped at marginal violation {violation:.3e} above its tolerance {tol:.1e}; the implicit gradient (App. C) holds at the fixed point only: raise SinkhornOptions::max_iters or alpha"
+    )]
+    NotConverged {
+        /// Outer GW iteration (1-based).
+        iteration: usize,
+        /// Its final marginal violation (relative L1).
+        violation: f64,
+        /// The tolerance it was run to.
+        tol: f64,
+    },
     /// Not enough points / samples for the requested operation.
     #[error("{what}: {reason}")]
     TooFew {

@@ -60,14 +60,28 @@ pub struct BackwardInfo {
 
 impl GwTape {
     /// Back-propagates `dl_dgamma` = ∇_{Γ^I} L through the recorded iterations and returns
-    /// ∇_{D0} L (App. C). Assumes every recorded projection converged (check the forward
-    /// `info`); the accuracy of the gradient follows the Sinkhorn tolerance.
+    /// ∇_{D0} L (App. C). The implicit system differentiates the Sinkhorn fixed point, so
+    /// every recorded projection must have reached its tolerance; the accuracy of the gradient
+    /// follows that tolerance.
     ///
     /// # Errors
+    /// [`GwError::NotConverged`] if a recorded projection stopped before its tolerance;
     /// [`GwError::Shape`] if `dl_dgamma` is not `n0 × n`; [`GwError::NonFinite`] on non-finite
     /// entries; [`GwError::SingularSystem`] if an implicit system cannot be factored.
     pub fn backward(&self, dl_dgamma: MatRef<'_, f64>) -> Result<GwGradient> {
         let t0 = Instant::now();
+        if let Some((i, &(violation, _))) = self
+            .violations
+            .iter()
+            .enumerate()
+            .find(|(_, (_, converged))| !converged)
+        {
+            return Err(GwError::NotConverged {
+                iteration: i + 1,
+                violation,
+                tol: self.sinkhorn_tol,
+            });
+        }
         let (n0, n) = (self.d0.nrows(), self.d.nrows());
         if dl_dgamma.nrows() != n0 || dl_dgamma.ncols() != n {
             return Err(GwError::Shape {

@@ -175,8 +175,11 @@ pub struct GwInfo {
     pub history: Vec<GwIteration>,
     /// Total Sinkhorn sweeps.
     pub sinkhorn_iterations: usize,
-    /// Every projection reached its marginal tolerance.
+    /// Every projection (the start's included) reached its marginal tolerance.
     pub all_projections_converged: bool,
+    /// Report of the projection that forms the default start Γ⁰ (`None` with a given start);
+    /// its sweeps are not counted in [`Self::sinkhorn_iterations`].
+    pub start_projection: Option<SinkhornInfo>,
     /// `tol > 0` and the change fell below it.
     pub stopped_early: bool,
     /// Wall time in seconds.
@@ -221,6 +224,11 @@ pub struct GwTape {
     pub(crate) eta: f64,
     /// ln Γ^0, …, ln Γ^I.
     pub(crate) log_gammas: Vec<ColMat>,
+    /// Final marginal violation of the projections 1..=I and the tolerance they were run to:
+    /// the implicit derivative is that of the fixed point, so the backward pass refuses a tape
+    /// whose projections stopped short of it.
+    pub(crate) violations: Vec<(f64, bool)>,
+    pub(crate) sinkhorn_tol: f64,
 }
 
 impl GwTape {
@@ -284,7 +292,21 @@ pub fn entropic_gw(
     start: Option<&GwStart<'_>>,
     o: &GwOptions,
 ) -> Result<GwResult> {
-    run(p, start, o, false).map(|(r, _)| r)
+    run(p, start, o, false, &mut |_, _| {}).map(|(r, _)| r)
+}
+
+/// As [`entropic_gw`], calling `progress(i, record)` after each outer iteration i = 1..=I (for
+/// progress bars on long runs; the record has the projection's report and ‖π^i − π^{i−1}‖₁).
+///
+/// # Errors
+/// As [`entropic_gw`].
+pub fn entropic_gw_with_progress(
+    p: &GwProblem<'_>,
+    start: Option<&GwStart<'_>>,
+    o: &GwOptions,
+    progress: &mut dyn FnMut(usize, &GwIteration),
+) -> Result<GwResult> {
+    run(p, start, o, false, progress).map(|(r, _)| r)
 }
 
 /// As [`entropic_gw`], and records the [`GwTape`] needed by [`GwTape::backward`].
@@ -296,7 +318,7 @@ pub fn entropic_gw_taped(
     start: Option<&GwStart<'_>>,
     o: &GwOptions,
 ) -> Result<(GwResult, GwTape)> {
-    run(p, start, o, true).map(|(r, t)| (r, t.expect("tape requested")))
+    run(p, start, o, true, &mut |_, _| {}).map(|(r, t)| (r, t.expect("tape requested")))
 }
 
 /// Adds `c * (f_i + g_k)` to every entry.
@@ -314,6 +336,7 @@ fn run(
     start: Option<&GwStart<'_>>,
     o: &GwOptions,
     tape: bool,
+    progress: &mut dyn FnMut(usize, &GwIteration),
 ) -> Result<(GwResult, Option<GwTape>)> {
     check_gw_opts(o)?;
     let t0 = Instant::now();
@@ -370,6 +393,7 @@ fn run(
     let mut tmp = ColMat::zeros(n0, n);
     let mut x = ColMat::zeros(n0, n);
     let mut z = ColMat::zeros(n0, n);
+    let mut start_info = None;
     if start.is_none() {
         // Γ⁰ = Proj(exp(−(e0_i − e_k)²/α)) with the eccentricities e0 = D0μ0/m, e = Dμ/m: the
         // product coupling 1/m is a fixed point of Alg. C.1 (its kernel is separable), so we
@@ -385,7 +409,15 @@ fn run(
                 col[i] = -(e0[i] - e[k]).powi(2) / o.alpha;
             }
         });
-        let _ = project_in_place(&z, p.mu0, p.mu, &mut f, &mut g, &mut ws, &o.sinkhorn);
+        start_info = Some(project_in_place(
+            &z,
+            p.mu0,
+            p.mu,
+            &mut f,
+            &mut g,
+            &mut ws,
+            &o.sinkhorn,
+        ));
         log_gamma.data_mut().copy_from_slice(z.data());
         add_potentials(&mut log_gamma, &f, &g, 1.0);
     } else {
@@ -402,7 +434,10 @@ fn run(
         tapes.push(log_gamma.clone());
     }
     let mut info = GwInfo {
-        all_projections_converged: true,
+        all_projections_converged: start_info
+            .as_ref()
+            .is_none_or(|s: &SinkhornInfo| s.converged),
+        start_projection: start_info,
         ..GwInfo::default()
     };
     // X = D0 [μ0] Γ [μ] Dᵀ for the current Γ (in ws.kt).
@@ -450,6 +485,7 @@ fn run(
             sinkhorn: sinfo,
             change,
         });
+        progress(it, &info.history[it - 1]);
         if tape {
             tapes.push(log_gamma.clone());
         }
@@ -497,6 +533,13 @@ fn run(
         alpha: o.alpha,
         eta: o.eta,
         log_gammas: tapes,
+        violations: result
+            .info
+            .history
+            .iter()
+            .map(|h| (h.sinkhorn.marginal_error, h.sinkhorn.converged))
+            .collect(),
+        sinkhorn_tol: o.sinkhorn.tol,
     });
     Ok((result, tape))
 }

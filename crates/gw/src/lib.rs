@@ -57,7 +57,7 @@ pub use gradient::{BackwardInfo, GwGradient};
 pub use grid::{GridOptions, distorted_grid_points, grid_metric};
 pub use gw::{
     GwInfo, GwIteration, GwOptions, GwProblem, GwResult, GwStart, GwTape, entropic_gw,
-    entropic_gw_taped,
+    entropic_gw_taped, entropic_gw_with_progress,
 };
 pub use layer::{LayerInput, LayerOptions, LayerOutput, MetricAlignmentLayer, WarmState};
 pub use shapes::{

@@ -255,6 +255,46 @@ fn gradient_matches_finite_differences_eta_below_one() {
 }
 
 #[test]
+fn gradient_matches_finite_differences_at_the_issues_sizes_and_smaller_alpha() {
+    // n0, n in the 20–50 range of the check's specification, α five times smaller than above.
+    fd_check(&Fd::new(23, 40, 48, 0.01, 1.0, 5), 7);
+}
+
+#[test]
+fn backward_refuses_a_tape_whose_projections_did_not_converge() {
+    let fd = Fd::new(24, 20, 22, 0.02, 1.0, 3);
+    let p = GwProblem::new(fd.d0.as_ref(), fd.d.as_ref(), &fd.mu0, &fd.mu).unwrap();
+    let mut o = fd.opts.clone();
+    o.sinkhorn.max_iters = 2;
+    let (res, tape) = entropic_gw_taped(&p, None, &o).unwrap();
+    assert!(!res.info.all_projections_converged);
+    let start = res
+        .info
+        .start_projection
+        .expect("default start is projected");
+    assert!(!start.converged && start.marginal_error > o.sinkhorn.tol);
+    let dl = Mat::<f64>::from_fn(20, 22, |i, k| (i + 2 * k) as f64);
+    let err = tape.backward(dl.as_ref()).unwrap_err().to_string();
+    assert!(
+        err.contains("GW iteration 1") && err.contains("max_iters"),
+        "{err}"
+    );
+    // The progress callback sees every outer iteration's record, in order.
+    let mut seen = Vec::new();
+    let r2 =
+        noniso_gw::entropic_gw_with_progress(&p, None, &o, &mut |i, h| seen.push((i, *h))).unwrap();
+    assert_eq!(seen.len(), 3);
+    for (k, (i, h)) in seen.iter().enumerate() {
+        assert_eq!((*i, h), (k + 1, &r2.info.history[k]));
+    }
+    // The same problem with the default budget converges and differentiates.
+    let (res, tape) = entropic_gw_taped(&p, None, &fd.opts).unwrap();
+    assert!(res.info.all_projections_converged);
+    assert!(res.info.start_projection.unwrap().converged);
+    assert!(tape.backward(dl.as_ref()).is_ok());
+}
+
+#[test]
 fn results_do_not_depend_on_the_thread_count() {
     let mut r = rng(13);
     let (n0, n) = (400, 350); // above the parallel threshold (2^17 entries) of the sweeps

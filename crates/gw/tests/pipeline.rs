@@ -348,3 +348,61 @@ fn euclidean_distances_are_chords_and_max_normalized() {
     assert_eq!(max_normalize(&mut z), 0.0);
     assert!(z[(1, 2)] == 0.0);
 }
+
+#[test]
+fn literal_vertex_and_point_cloud_measures() {
+    // Mesh vertices as the point set: μ_v = (1/3 Σ incident face areas) / total area, computed
+    // here from the faces directly; the points sit exactly on their vertices.
+    let m = ellipsoid(1.0, 0.7, 0.5, 8, 12);
+    let s = mesh_vertex_shape(&m, 5).unwrap();
+    let nv = m.n_vertices();
+    let mut third = vec![0.0; nv];
+    let mut total = 0.0;
+    for f in m.faces() {
+        let [a, b, c] = f.map(|i| m.vertices()[i as usize]);
+        let (u, v) = (
+            [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+            [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+        );
+        let cr = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let area = 0.5 * (cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]).sqrt();
+        total += area;
+        for &i in f {
+            third[i as usize] += area / 3.0;
+        }
+    }
+    assert_eq!(s.mu.len(), nv);
+    for v in 0..nv {
+        assert!((s.mu[v] - third[v] / total).abs() < 1e-14, "vertex {v}");
+        let p = s.points[v].position(&m);
+        for c in 0..3 {
+            assert!((p[c] - m.vertices()[v][c]).abs() < 1e-14);
+        }
+    }
+    // D is symmetric, zero on the diagonal and max-normalized.
+    let mut mx = 0.0f64;
+    for i in 0..nv {
+        assert_eq!(s.d[(i, i)], 0.0);
+        for j in 0..nv {
+            assert_eq!(s.d[(i, j)], s.d[(j, i)]);
+            mx = mx.max(s.d[(i, j)]);
+        }
+    }
+    assert_eq!(mx, 1.0);
+    // A point cloud gets the uniform measure; equally spaced points on a line have graph
+    // geodesics |i − j| h, so D = |i − j| / (n − 1).
+    let n = 17;
+    let line: Vec<[f64; 3]> = (0..n).map(|i| [0.3 * i as f64, 0.0, 0.0]).collect();
+    let (d, mu) = point_cloud_shape(&line, 5).unwrap();
+    assert!(mu.iter().all(|&x| (x - 1.0 / n as f64).abs() < 1e-15));
+    for i in 0..n {
+        for j in 0..n {
+            let want = (i as f64 - j as f64).abs() / (n - 1) as f64;
+            assert!((d[(i, j)] - want).abs() < 1e-12, "({i}, {j})");
+        }
+    }
+}

@@ -5,9 +5,11 @@
 //! Standardization. The thesis normalizes the point features to zero mean and unit variance on
 //! the training set (§5.2.2). Because a converged map satisfies Γμ = 1, the image of an affine
 //! function of the features is the same affine function of the image,
-//! Γ\[μ\](a f + b) = a Γ\[μ\]f + b, so we map the *raw* features and standardize the images with
-//! the training statistics of the point features; this is the thesis's normalization (to the
-//! Sinkhorn tolerance) and lets one set of mapped images serve every train/test split.
+//! Γ\[μ\](a f + b) = a Γ\[μ\]f + b. [`train_gwcnn`] standardizes the point features with the
+//! training statistics before mapping them (the thesis's order); [`predict`] and
+//! the reproductions' split loops map the *raw* features and standardize the images with the
+//! same statistics, which agrees with it to the Sinkhorn tolerance and lets one set of mapped
+//! images serve every train/test split.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
