@@ -314,22 +314,25 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     let pb_s = hidden_or(siamese_epochs == 0, siamese_epochs, "metric");
     let pb_c = progress(a.epochs as u64, "classifier");
     // The GW maps of the training shapes (once for the automatic margin, once for the
-    // classifier's images): a fresh bar for each pass.
+    // classifier's images): a fresh bar for each pass, cleared when the next stage reports
+    // (the parallel mapping may report its counts slightly out of order).
     let mut pb_m: Option<indicatif::ProgressBar> = None;
     let mut on_stage = |s| match s {
         Stage::Mapping(d, n) => {
             let bar = pb_m.get_or_insert_with(|| progress(n as u64, "mapping"));
-            bar.set_position(d as u64);
-            if d >= n {
-                bar.finish_and_clear();
-                pb_m = None;
-            }
+            bar.set_position(bar.position().max(d as u64));
         }
         Stage::Siamese(e, _, l) => {
+            if let Some(b) = pb_m.take() {
+                b.finish_and_clear();
+            }
             pb_s.set_position(e as u64 + 1);
             pb_s.set_message(format!("loss {l:.3}"));
         }
         Stage::Classifier(e, _, l, acc) => {
+            if let Some(b) = pb_m.take() {
+                b.finish_and_clear();
+            }
             pb_c.set_position(e as u64 + 1);
             pb_c.set_message(format!("loss {l:.3}, train acc {acc:.2}"));
         }
