@@ -741,12 +741,19 @@ fn fig5_4(args: &[&str]) -> R<()> {
     )
     .ok();
     md.push_str(&table);
+    let held_change = 100.0 * (held.1 / held.0 - 1.0);
     writeln!(
         md,
-        "\nHeld-out mean: {:.4} → {:.4} ({:+.1} %).",
+        "\nHeld-out mean: {:.4} → {:.4} ({held_change:+.1} %).{}",
         held.0 / held.2 as f64,
         held.1 / held.2 as f64,
-        100.0 * (held.1 / held.0 - 1.0)
+        if held_change > 0.0 {
+            " The learned D0 is fitted to the one training pair, as in the thesis's toy \
+             experiment, and does not carry over to other poses of the two classes; learning \
+             D0 over a training set is what Table 5.2's Siamese row does (docs/repro/53*)."
+        } else {
+            ""
+        }
     )
     .ok();
     writeln!(
@@ -965,6 +972,25 @@ fn table5_learning(args: &[&str]) -> R<()> {
                 .map(|(a, b, m)| format!("{a:.3} → {b:.3} (m = {m:.2})"))
                 .collect::<Vec<_>>()
                 .join("; ")
+        )
+        .ok();
+        // Per-split values, so sections of continued runs (--first-split) can be pooled.
+        let per: Vec<String> = (0..a0.len().min(a1.len()))
+            .map(|i| {
+                format!(
+                    "split {}: {:.1} % / {:.3} without, {:.1} % / {:.3} with learning",
+                    first_split + i,
+                    100.0 * a0[i],
+                    m0[i],
+                    100.0 * a1[i],
+                    m1[i]
+                )
+            })
+            .collect();
+        writeln!(
+            learn_note,
+            "\nPer split (accuracy / mAP): {}.",
+            per.join("; ")
         )
         .ok();
     }

@@ -360,6 +360,9 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             (m, r, Some(q))
         }
     };
+    if let Some(b) = pb_m.take() {
+        b.finish_and_clear();
+    }
     pb_s.finish_and_clear();
     pb_c.finish_and_clear();
     model.save(&a.output)?;

@@ -74,16 +74,16 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
     let t0 = Instant::now();
-    let mut so = SamplingOptions::default();
-    so.n = a.points;
-    let src = crate::common::load_mesh(&a.src, &a.mesh_flags)?;
-    let s = sample_shape(&src, &so)?;
     if !(a.eta > 0.0 && a.eta <= 1.0) {
         return Err(format!("--eta must lie in (0, 1], got {}", a.eta).into());
     }
     if !(a.tol >= 0.0 && a.tol.is_finite()) {
         return Err(format!("--tol must be finite and >= 0, got {}", a.tol).into());
     }
+    let mut so = SamplingOptions::default();
+    so.n = a.points;
+    let src = crate::common::load_mesh(&a.src, &a.mesh_flags)?;
+    let s = sample_shape(&src, &so)?;
     let mut sample_arrays: Vec<(String, Vec<usize>, Vec<f64>)> = sample_arrays_of("source", &s);
     let (d0, mu0, target) = match (&a.tgt, a.grid) {
         (Some(t), None) => {

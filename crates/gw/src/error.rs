@@ -75,6 +75,15 @@ pub enum GwError {
         /// The tolerance it was run to.
         tol: f64,
     },
+    /// An error inside a longer computation, with where it happened (training epoch, shape).
+    #[error("{context}: {source}")]
+    Context {
+        /// Where (e.g. "Siamese epoch 12, shape 3").
+        context: String,
+        /// The underlying error.
+        #[source]
+        source: Box<GwError>,
+    },
     /// Not enough points / samples for the requested operation.
     #[error("{what}: {reason}")]
     TooFew {
@@ -97,6 +106,16 @@ pub enum GwError {
         /// Details.
         reason: String,
     },
+}
+
+impl GwError {
+    /// Wraps the error with where it happened.
+    pub fn context(self, context: impl Into<String>) -> Self {
+        Self::Context {
+            context: context.into(),
+            source: Box::new(self),
+        }
+    }
 }
 
 /// Result alias of the crate.

@@ -61,8 +61,10 @@ pub struct BackwardInfo {
 impl GwTape {
     /// Back-propagates `dl_dgamma` = ∇_{Γ^I} L through the recorded iterations and returns
     /// ∇_{D0} L (App. C). The implicit system differentiates the Sinkhorn fixed point, so
-    /// every recorded projection must have reached its tolerance; the accuracy of the gradient
-    /// follows that tolerance.
+    /// every recorded projection (iterations 1..=I) must have reached its tolerance; the
+    /// accuracy of the gradient follows that tolerance. Γ⁰ is held constant, so the projection
+    /// that forms the default start is not checked here (it is in
+    /// [`crate::GwInfo::all_projections_converged`]).
     ///
     /// # Errors
     /// [`GwError::NotConverged`] if a recorded projection stopped before its tolerance;
@@ -304,4 +306,30 @@ fn solve_shifted(a: &mut ColMat, s: &[f64], b: &[f64]) -> std::result::Result<Ve
         ));
     }
     Ok(y)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{GwOptions, GwProblem, entropic_gw_taped};
+    use faer::Mat;
+
+    #[test]
+    fn backward_names_the_first_unconverged_iteration() {
+        let (n0, n) = (9, 7);
+        let d0 = Mat::from_fn(n0, n0, |i, j| (i as f64 - j as f64).abs() / 8.0);
+        let d = Mat::from_fn(n, n, |i, j| ((i as f64 - j as f64).abs() / 6.0).sqrt());
+        let (mu0, mu) = (vec![1.0 / n0 as f64; n0], vec![1.0 / n as f64; n]);
+        let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
+        let (res, mut tape) = entropic_gw_taped(&p, None, &GwOptions::with(0.05, 4)).unwrap();
+        assert!(res.info.all_projections_converged);
+        let dl = Mat::from_fn(n0, n, |i, k| (i * k) as f64 / 10.0);
+        assert!(tape.backward(dl.as_ref()).is_ok());
+        // Only the third projection stopped short: the error names it and its violation.
+        tape.violations[2] = (3.5e-4, false);
+        let e = tape.backward(dl.as_ref()).unwrap_err().to_string();
+        assert!(
+            e.contains("GW iteration 3") && e.contains("3.500e-4"),
+            "{e}"
+        );
+    }
 }

@@ -127,7 +127,10 @@ fn step(layer: &mut MetricAlignmentLayer, g: &Mat<f64>, o: &SiameseOptions) -> R
 /// previous Γ), the hinge loss (5.3) is back-propagated to D0 and a descent step is taken.
 ///
 /// # Errors
-/// [`GwError::TooFew`] for fewer than two shapes or mismatched labels; layer errors.
+/// [`GwError::TooFew`] for fewer than two shapes or mismatched labels; layer errors, among
+/// them [`GwError::NotConverged`] (wrapped in [`GwError::Context`] with the epoch and shape)
+/// when a warm pass's Sinkhorn projection stops before its tolerance, since the step would not
+/// follow the gradient of the map.
 pub fn train_siamese(
     layer: &mut MetricAlignmentLayer,
     shapes: &[LayerInput<'_>],
@@ -196,8 +199,10 @@ pub fn train_siamese_with_progress(
             }
             let n0 = layer.d0().nrows();
             let mut g = Mat::<f64>::zeros(n0, n0);
-            for (out, di) in outs.iter().zip(&dimg) {
-                let gs = layer.backward(out, di.as_ref())?;
+            for (si, (out, di)) in outs.iter().zip(&dimg).enumerate() {
+                let gs = layer
+                    .backward(out, di.as_ref())
+                    .map_err(|e| e.context(format!("Siamese epoch {}, shape {si}", epoch + 1)))?;
                 for j in 0..n0 {
                     for i in 0..n0 {
                         g[(i, j)] += gs.d_d0[(i, j)];
@@ -232,8 +237,11 @@ pub fn train_siamese_with_progress(
             total += l;
             count += 1;
             if l > 0.0 {
-                let ga = layer.backward(&oa, df.as_ref())?;
-                let gb = layer.backward(&ob, dg.as_ref())?;
+                let at = |e: GwError, k: usize| {
+                    e.context(format!("Siamese epoch {}, shape {k}", epoch + 1))
+                };
+                let ga = layer.backward(&oa, df.as_ref()).map_err(|e| at(e, a))?;
+                let gb = layer.backward(&ob, dg.as_ref()).map_err(|e| at(e, b))?;
                 let g = Mat::from_fn(ga.d_d0.nrows(), ga.d_d0.ncols(), |i, j| {
                     ga.d_d0[(i, j)] + gb.d_d0[(i, j)]
                 });
