@@ -187,25 +187,18 @@ fn gw_plan_between_a_shape_and_the_grid() {
         .sum::<f64>()
         / plan.data.iter().sum::<f64>();
     assert!(l1 < 1e-6, "relative plan difference {l1}");
-    // An out-of-range ω is refused with its name.
-    let bad = bin()
-        .arg("gw")
-        .arg(fixture("bumpy_sphere.off"))
-        .args(["--grid", "8", "--points", "60", "--omega", "2.5", "-o"])
-        .arg(tmp("bad.npy"))
-        .output()
-        .unwrap();
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("omega"));
-    let bad = bin()
-        .arg("gw")
-        .arg(fixture("bumpy_sphere.off"))
-        .args(["--grid", "8", "--points", "60", "--eta", "0", "-o"])
-        .arg(tmp("bad.npy"))
-        .output()
-        .unwrap();
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("--eta"));
+    // Out-of-range ω and η are refused with their names.
+    for (flag, value, named) in [("--omega", "2.5", "omega"), ("--eta", "0", "--eta")] {
+        let bad = bin()
+            .arg("gw")
+            .arg(fixture("bumpy_sphere.off"))
+            .args(["--grid", "8", "--points", "60", flag, value, "-o"])
+            .arg(tmp("bad.npy"))
+            .output()
+            .unwrap();
+        assert!(!bad.status.success(), "{flag} {value} accepted");
+        assert!(String::from_utf8_lossy(&bad.stderr).contains(named));
+    }
     // --coupling writes π = [μ0]Γ[μ] of the same run; --samples says what the rows and
     // columns are: grid cells, and surface points given by face + barycentric weights.
     let (outc, samples) = (tmp("coupling.npy"), tmp("samples.npz"));
