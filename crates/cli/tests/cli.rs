@@ -266,6 +266,57 @@ fn gw_plan_between_a_shape_and_the_grid() {
     }
 }
 
+#[test]
+fn gw_plan_between_two_meshes_with_their_samples() {
+    // Mesh target: rows are the target's samples, and --samples describes both sides.
+    let (out, samples) = (tmp("plan_mm.npy"), tmp("samples_mm.npz"));
+    let v = json(
+        &bin()
+            .arg("gw")
+            .arg(fixture("bumpy_sphere.off"))
+            .arg(fixture("ellipsoid.off"))
+            .args([
+                "--points",
+                "50",
+                "--iterations",
+                "8",
+                "--alpha",
+                "0.01",
+                "--json",
+            ])
+            .arg("--samples")
+            .arg(&samples)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    assert_eq!((v["n0"].as_u64(), v["n"].as_u64()), (Some(50), Some(50)));
+    assert_eq!(v["converged"], true);
+    let plan = noniso_mesh::io::npy::read_npy(&out).unwrap();
+    let arrays = noniso_mesh::io::npy::read_npz(&samples).unwrap();
+    let get = |name: &str| {
+        arrays
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("{name} missing"))
+            .1
+            .clone()
+    };
+    let (mu0, mu) = (get("target_mu"), get("source_mu"));
+    assert_eq!(get("target_positions").shape, vec![50, 3]);
+    assert!(arrays.iter().all(|(n, _)| !n.starts_with("grid")));
+    // The density's marginals: Γμ = 1 and Γᵀμ0 = 1 against the written measures.
+    for i in 0..50 {
+        let r: f64 = (0..50).map(|k| plan.data[i * 50 + k] * mu.data[k]).sum();
+        let c: f64 = (0..50).map(|k| plan.data[k * 50 + i] * mu0.data[k]).sum();
+        assert!(
+            (r - 1.0).abs() < 1e-6 && (c - 1.0).abs() < 1e-6,
+            "{i}: {r} {c}"
+        );
+    }
+}
+
 /// A dataset folder of fixture copies `s{i}.off` with their classes in `labels.txt`.
 fn classify_dataset(tag: &str, entries: &[(&str, &str)]) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("noniso-cli-{tag}-{}", std::process::id()));
