@@ -20,6 +20,19 @@ fn tmp(name: &str) -> PathBuf {
     d.join(name)
 }
 
+/// The member `name` of a read `.npz` archive (panics naming it when absent).
+fn npz_member(
+    arrays: &[(String, noniso_mesh::io::npy::NpyArray)],
+    name: &str,
+) -> noniso_mesh::io::npy::NpyArray {
+    arrays
+        .iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("{name} missing"))
+        .1
+        .clone()
+}
+
 fn json(out: &std::process::Output) -> serde_json::Value {
     assert!(
         out.status.success(),
@@ -218,14 +231,7 @@ fn gw_plan_between_a_shape_and_the_grid() {
     assert!(v["plan_kind"].as_str().unwrap().starts_with("density"));
     let pi = noniso_mesh::io::npy::read_npy(&outc).unwrap();
     let arrays = noniso_mesh::io::npy::read_npz(&samples).unwrap();
-    let get = |name: &str| {
-        arrays
-            .iter()
-            .find(|(n, _)| n == name)
-            .unwrap_or_else(|| panic!("{name} missing"))
-            .1
-            .clone()
-    };
+    let get = |name: &str| npz_member(&arrays, name);
     let (mu0, mu) = (get("grid_mu"), get("source_mu"));
     assert_eq!(get("grid_positions").shape, vec![64, 2]);
     assert_eq!(mu.shape, vec![60]);
@@ -295,14 +301,7 @@ fn gw_plan_between_two_meshes_with_their_samples() {
     assert_eq!(v["converged"], true);
     let plan = noniso_mesh::io::npy::read_npy(&out).unwrap();
     let arrays = noniso_mesh::io::npy::read_npz(&samples).unwrap();
-    let get = |name: &str| {
-        arrays
-            .iter()
-            .find(|(n, _)| n == name)
-            .unwrap_or_else(|| panic!("{name} missing"))
-            .1
-            .clone()
-    };
+    let get = |name: &str| npz_member(&arrays, name);
     let (mu0, mu) = (get("target_mu"), get("source_mu"));
     assert_eq!(get("target_positions").shape, vec![50, 3]);
     assert!(arrays.iter().all(|(n, _)| !n.starts_with("grid")));
