@@ -218,9 +218,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
 /// The thesis's own workload (§5.2.2): a real mesh sampled to n = 1000 points (5-NN graph
 /// geodesics, max-normalized) mapped onto the 32 × 32 distorted grid (n0 = 1024), I = 50 outer
 /// iterations from the default start Γ⁰ (the same Γ⁰ is given to POT as G0; POT's own default,
-/// the product coupling, is a fixed point), for each α in `alphas`. Ours runs three ways (the
-/// defaults; all products in f64; f64 with plain ω = 1 Sinkhorn, the configuration before the
-/// adaptive over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
+/// the product coupling, is a fixed point), for each α in `alphas`. Ours runs four ways (the
+/// defaults; without the extrapolated warm potentials; all products in f64 (potentials still
+/// extrapolated); f64 with plain ω = 1 Sinkhorn, the configuration before the adaptive
+/// over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
 /// budget large enough to converge every projection, and with `warmstart = True` (each the
 /// median of `pot_reps` runs). Every row reports the objective and the plan's L1 distance to our
 /// default run.
@@ -265,6 +266,8 @@ fn layer_workload(
     );
     for &alpha in alphas {
         let o = GwOptions::with(alpha, iters);
+        let mut o_noex = o.clone();
+        o_noex.extrapolate_potentials = false;
         let mut o64 = o.clone();
         o64.mixed_precision = false;
         let mut o_plain = o64.clone();
@@ -272,6 +275,7 @@ fn layer_workload(
         let mut runs: Vec<(&str, f64, noniso_gw::GwResult)> = Vec::new();
         for (name, opts) in [
             ("noniso (defaults)", &o),
+            ("noniso, potentials not extrapolated", &o_noex),
             ("noniso, all products f64", &o64),
             ("noniso, f64, plain Sinkhorn (omega = 1)", &o_plain),
         ] {

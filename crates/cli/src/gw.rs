@@ -43,6 +43,10 @@ pub struct Args {
     /// recomputations; plans agree with the all-f64 run to ~6e-10 in L1).
     #[arg(long)]
     pub exact_f64: bool,
+    /// Start each Sinkhorn projection from the previous potentials as they are (default: from
+    /// their linear extrapolation, which saves 20–30 % of the sweeps; same plans to ~1e-9).
+    #[arg(long)]
+    pub no_extrapolation: bool,
     /// Fixed Sinkhorn over-relaxation ω in [1, 2) instead of the adaptive one (1 = Alg. C.1
     /// verbatim).
     #[arg(long)]
@@ -112,6 +116,7 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     go.alpha = a.alpha;
     go.iterations = a.iterations;
     go.mixed_precision = !a.exact_f64;
+    go.extrapolate_potentials = !a.no_extrapolation;
     go.eta = a.eta;
     go.tol = a.tol;
     if let Some(w) = a.omega {

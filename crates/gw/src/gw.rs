@@ -46,6 +46,13 @@ pub struct GwOptions {
     pub sinkhorn: SinkhornOptions,
     /// Warm-start each projection from the previous iteration's potentials. Default true.
     pub warm_potentials: bool,
+    /// With [`Self::warm_potentials`]: start each projection from the potentials extrapolated
+    /// along the last two changes, f^i + ρ̂ (f^i − f^{i−1}) (same for g), with ρ̂ the observed
+    /// ratio of successive changes clipped to \[0, 1\]. Only the starting point moves: every
+    /// projection still runs to [`SinkhornOptions::tol`]. On the thesis's layer workload
+    /// (n = 1000, 32 × 32 grid, I = 50) it cut the sweeps from 1027 to 810 at α = 0.005 and
+    /// from 6107 to 4821 at α = 0.00025, plans moving 0.9e-9–1.6e-9 in L1. Default true.
+    pub extrapolate_potentials: bool,
     /// Update X = D0\[μ0\]Γ\[μ\]Dᵀ by its increment X ← X + D0\[μ0\](Γ^i − Γ^{i−1})\[μ\]Dᵀ
     /// with the two products in f32 (about 2.3× the f64 GEMM rate here), recomputing X exactly
     /// in f64 every [`Self::refresh_every`] iterations, whenever the changes accumulated since
@@ -74,6 +81,7 @@ impl Default for GwOptions {
             tol: 0.0,
             sinkhorn: SinkhornOptions::default(),
             warm_potentials: true,
+            extrapolate_potentials: true,
             mixed_precision: true,
             refresh_every: 10,
             refresh_budget: 0.1,
@@ -447,6 +455,7 @@ fn run(
     let c = o.eta / o.alpha;
     let need_log = tape || o.eta < 1.0;
     let mut since_refresh = 0.0;
+    let mut extrap = Extrapolator::new(&f, &g);
     for it in 1..=o.iterations {
         // Z = (η/α) X + (1 − η) ln Γ^{i−1}.
         {
@@ -469,6 +478,8 @@ fn run(
         if !o.warm_potentials {
             f.fill(0.0);
             g.fill(0.0);
+        } else if o.extrapolate_potentials {
+            extrap.predict(&mut f, &mut g);
         }
         let sinfo = project_in_place(&z, p.mu0, p.mu, &mut f, &mut g, &mut ws, &o.sinkhorn);
         // ln Γ^i = Z + f ⊕ g (needed by the next Z when η < 1 and by the tape; otherwise
@@ -476,6 +487,9 @@ fn run(
         if need_log {
             log_gamma.data_mut().copy_from_slice(z.data());
             add_potentials(&mut log_gamma, &f, &g, 1.0);
+        }
+        if o.warm_potentials && o.extrapolate_potentials {
+            extrap.record(&f, &g);
         }
         let change = weighted_l1_diff(&ws.kt, &prev, p.mu0, p.mu);
         info.iterations += 1;
@@ -542,6 +556,53 @@ fn run(
         sinkhorn_tol: o.sinkhorn.tol,
     });
     Ok((result, tape))
+}
+
+/// Linear extrapolation of the Sinkhorn potentials across outer iterations.
+struct Extrapolator {
+    /// (f, g) after the last projection.
+    last: Vec<f64>,
+    /// Their change over the last projection (empty until two are known).
+    delta: Vec<f64>,
+    /// The change before that.
+    delta_prev: Vec<f64>,
+}
+
+impl Extrapolator {
+    fn new(f: &[f64], g: &[f64]) -> Self {
+        Self {
+            last: f.iter().chain(g).copied().collect(),
+            delta: Vec::new(),
+            delta_prev: Vec::new(),
+        }
+    }
+
+    /// Records the potentials a projection returned.
+    fn record(&mut self, f: &[f64], g: &[f64]) {
+        std::mem::swap(&mut self.delta, &mut self.delta_prev);
+        self.delta.clear();
+        self.delta
+            .extend(f.iter().chain(g).zip(&self.last).map(|(x, l)| x - l));
+        self.last.clear();
+        self.last.extend(f.iter().chain(g));
+    }
+
+    /// Moves (f, g), which hold the last recorded potentials, by ρ̂ times the last change.
+    fn predict(&self, f: &mut [f64], g: &mut [f64]) {
+        if self.delta_prev.len() != self.delta.len() || self.delta.is_empty() {
+            return;
+        }
+        let num = crate::sinkhorn::dot(&self.delta, &self.delta_prev);
+        let den = crate::sinkhorn::dot(&self.delta_prev, &self.delta_prev);
+        if !(den > 0.0 && num.is_finite()) {
+            return;
+        }
+        let rho = (num / den).clamp(0.0, 1.0);
+        debug_assert_eq!(f.len() + g.len(), self.delta.len());
+        for (x, d) in f.iter_mut().chain(g.iter_mut()).zip(&self.delta) {
+            *x += rho * d;
+        }
+    }
 }
 
 /// a\[:, j\] * s\[j\].

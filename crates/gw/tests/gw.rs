@@ -351,3 +351,41 @@ fn mixed_precision_matches_the_all_f64_iteration() {
     bad.refresh_every = 0;
     assert!(entropic_gw(&p, None, &bad).is_err());
 }
+
+#[test]
+fn extrapolated_potentials_reach_the_same_plans_in_fewer_sweeps() {
+    let mut r = rng(33);
+    let (n0, n) = (160, 140);
+    let d0 = dist(&points(&mut r, n0, 2));
+    let d = dist(&points(&mut r, n, 3));
+    let (mu0, mu) = (random_measure(&mut r, n0), random_measure(&mut r, n));
+    let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
+    for alpha in [5e-3, 1e-3] {
+        let mut plain = GwOptions::with(alpha, 30);
+        plain.mixed_precision = false;
+        plain.extrapolate_potentials = false;
+        let mut extra = plain.clone();
+        extra.extrapolate_potentials = true;
+        let a = entropic_gw(&p, None, &plain).unwrap();
+        let b = entropic_gw(&p, None, &extra).unwrap();
+        assert!(a.info.all_projections_converged && b.info.all_projections_converged);
+        let (pa, pb) = (a.coupling(&mu0, &mu), b.coupling(&mu0, &mu));
+        let mut l1 = 0.0;
+        for k in 0..n {
+            for i in 0..n0 {
+                l1 += (pa[(i, k)] - pb[(i, k)]).abs();
+            }
+        }
+        // Only the starting points of the projections differ, so the plans agree to the
+        // Sinkhorn tolerance (1e-9 per projection, compounded over 30 iterations) ...
+        assert!(l1 < 3e-8, "alpha {alpha}: plan L1 difference {l1}");
+        assert!((a.gw_loss - b.gw_loss).abs() < 1e-8 * a.gw_loss);
+        // ... and the extrapolated starts are closer to the fixed points.
+        let (sa, sb) = (a.info.sinkhorn_iterations, b.info.sinkhorn_iterations);
+        assert!(
+            (sb as f64) < 0.9 * sa as f64,
+            "alpha {alpha}: {sb} sweeps extrapolated vs {sa} plain"
+        );
+        eprintln!("alpha {alpha}: sweeps {sa} -> {sb}, plan L1 {l1:.2e}");
+    }
+}
