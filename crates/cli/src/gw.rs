@@ -163,6 +163,7 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         "converged": r.info.all_projections_converged,
         "precision": if a.exact_f64 { "f64" } else { "mixed (f32 increments, f64 refresh every 10 iterations or 0.1 accumulated change)" },
         "sinkhorn_overrelaxation": r.info.history.last().map(|h| h.sinkhorn.overrelaxation),
+        "warm_start": if a.no_extrapolation { "previous potentials" } else { "previous potentials extrapolated along their last change" },
         "stopped_early": r.info.stopped_early,
         "plan_shape": [r.gamma.nrows(), r.gamma.ncols()],
         "plan_kind": if a.coupling {

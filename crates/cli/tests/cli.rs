@@ -177,20 +177,30 @@ fn gw_plan_between_a_shape_and_the_grid() {
     assert_eq!(plan.shape, vec![64, 60]);
     assert!(plan.data.iter().all(|x| x.is_finite() && *x >= 0.0));
     assert!(v["precision"].as_str().unwrap().starts_with("mixed"));
-    // The all-f64, fixed-ω run reaches the same plan (same fixed point, other path).
+    // The all-f64, fixed-ω run from unextrapolated warm starts reaches the same plan (same
+    // fixed points, other path).
     let out64 = tmp("plan64.npy");
     let v64 = json(
         &bin()
             .arg("gw")
             .arg(fixture("bumpy_sphere.off"))
             .args(["--grid", "8", "--points", "60", "--iterations", "10"])
-            .args(["--exact-f64", "--omega", "1", "--json", "-o"])
+            .args([
+                "--exact-f64",
+                "--omega",
+                "1",
+                "--no-extrapolation",
+                "--json",
+                "-o",
+            ])
             .arg(&out64)
             .output()
             .unwrap(),
     );
     assert_eq!(v64["precision"], "f64");
     assert_eq!(v64["sinkhorn_overrelaxation"], 1.0);
+    assert_eq!(v64["warm_start"], "previous potentials");
+    assert!(v["warm_start"].as_str().unwrap().contains("extrapolated"));
     let plan64 = noniso_mesh::io::npy::read_npy(&out64).unwrap();
     let l1: f64 = plan
         .data
