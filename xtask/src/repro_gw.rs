@@ -860,7 +860,9 @@ fn table5_learning(args: &[&str]) -> R<()> {
     let points = siamese_points;
     // The thesis-size run (1000 points, 32 × 32) gets its own section beside the reduced one.
     let full = siamese_points >= 1000 && siamese_side >= 32;
-    let size_note = if full {
+    let size_note = if full && siamese_epochs == 100 {
+        "at the thesis's size (§5.2.2) and with its 100 Siamese epochs".to_string()
+    } else if full {
         format!(
             "at the thesis's size (§5.2.2) with {siamese_epochs} Siamese epochs instead of its 100 \
              (each epoch differentiates two GW solves per training pair)"
@@ -995,7 +997,16 @@ fn table5_learning(args: &[&str]) -> R<()> {
         .ok();
     }
     let mut md = String::new();
-    let (mut section, mut title) = if full {
+    // Thesis-size runs with another epoch count than the first ones' 40 get sections of their
+    // own, so they do not replace those.
+    let (mut section, mut title) = if full && siamese_epochs != 40 {
+        (
+            format!("53c_table5-learning-full-e{siamese_epochs}"),
+            format!(
+                "## table5-learning (thesis size, {siamese_epochs} Siamese epochs): metric learning on TOSCA"
+            ),
+        )
+    } else if full {
         (
             "53b_table5-learning-full".to_string(),
             "## table5-learning (thesis size): metric learning on TOSCA".to_string(),

@@ -190,6 +190,10 @@ pub struct GwInfo {
     pub start_projection: Option<SinkhornInfo>,
     /// `tol > 0` and the change fell below it.
     pub stopped_early: bool,
+    /// Products X = D0\[μ0\]Γ\[μ\]Dᵀ formed exactly in f64 (the start's and every refresh;
+    /// with [`GwOptions::mixed_precision`] off, one per iteration plus the start's). The other
+    /// iterations update X by an f32 increment.
+    pub exact_products: usize,
     /// Wall time in seconds.
     pub seconds: f64,
 }
@@ -451,6 +455,7 @@ fn run(
     // X = D0 [μ0] Γ [μ] Dᵀ for the current Γ (in ws.kt).
     gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
     gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
+    info.exact_products = 1;
     let mut mixed = o.mixed_precision.then(|| MixedProduct::new(&d0m, &dm));
     let c = o.eta / o.alpha;
     let need_log = tape || o.eta < 1.0;
@@ -517,6 +522,7 @@ fn run(
             _ => {
                 gemm(&mut tmp, d0m.as_ref(), ws.kt.as_ref(), 1.0);
                 gemm(&mut x, tmp.as_ref(), dm.as_ref(), 1.0);
+                info.exact_products += 1;
             }
         }
         if stop {

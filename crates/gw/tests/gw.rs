@@ -346,6 +346,15 @@ fn mixed_precision_matches_the_all_f64_iteration() {
     every.refresh_every = 1;
     let c = entropic_gw(&p, None, &every).unwrap();
     assert_eq!(c.gamma, a.gamma);
+    // The start's product plus one per iteration; the mixed run refreshes at least every 10
+    // iterations and at the last, and forms the rest by f32 increments.
+    assert_eq!(a.info.exact_products, 31);
+    assert_eq!(c.info.exact_products, 31);
+    assert!(
+        (4..31).contains(&b.info.exact_products),
+        "{}",
+        b.info.exact_products
+    );
     // Refresh 0 is refused.
     let mut bad = mixed.clone();
     bad.refresh_every = 0;
