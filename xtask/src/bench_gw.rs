@@ -220,8 +220,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
 /// iterations from the default start Γ⁰ (the same Γ⁰ is given to POT as G0; POT's own default,
 /// the product coupling, is a fixed point), for each α in `alphas`. Ours runs four ways (the
 /// defaults; without the extrapolated warm potentials; all products in f64 (potentials still
-/// extrapolated); f64 with plain ω = 1 Sinkhorn, the configuration before the adaptive
-/// over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
+/// extrapolated); f64 with plain ω = 1 Sinkhorn and unextrapolated potentials, the
+/// configuration before the adaptive over-relaxation), POT with its default inner budget (`numItermax` = 1000), with a
 /// budget large enough to converge every projection, and with `warmstart = True` (each the
 /// median of `pot_reps` runs). Every row reports the objective and the plan's L1 distance to our
 /// default run.
@@ -272,6 +272,7 @@ fn layer_workload(
         o64.mixed_precision = false;
         let mut o_plain = o64.clone();
         o_plain.sinkhorn.adaptive = false;
+        o_plain.extrapolate_potentials = false;
         let mut runs: Vec<(&str, f64, noniso_gw::GwResult)> = Vec::new();
         for (name, opts) in [
             ("noniso (defaults)", &o),

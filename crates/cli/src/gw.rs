@@ -160,11 +160,11 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         "entropy": r.entropy,
         "iterations": r.info.iterations,
         "sinkhorn_iterations": r.info.sinkhorn_iterations,
-        "exact_products": r.info.exact_products,
+        "exact_f64_products": r.info.exact_products,
         "converged": r.info.all_projections_converged,
         "precision": if a.exact_f64 { "f64" } else { "mixed (f32 increments, f64 refresh every 10 iterations or 0.1 accumulated change)" },
         "sinkhorn_overrelaxation": r.info.history.last().map(|h| h.sinkhorn.overrelaxation),
-        "warm_start": if a.no_extrapolation { "previous potentials" } else { "previous potentials extrapolated along their last change" },
+        "extrapolated_potentials": go.extrapolate_potentials,
         "stopped_early": r.info.stopped_early,
         "plan_shape": [r.gamma.nrows(), r.gamma.ncols()],
         "plan_kind": if a.coupling {

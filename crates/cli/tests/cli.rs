@@ -199,8 +199,34 @@ fn gw_plan_between_a_shape_and_the_grid() {
     );
     assert_eq!(v64["precision"], "f64");
     assert_eq!(v64["sinkhorn_overrelaxation"], 1.0);
-    assert_eq!(v64["warm_start"], "previous potentials");
-    assert!(v["warm_start"].as_str().unwrap().contains("extrapolated"));
+    assert_eq!(v64["extrapolated_potentials"], false);
+    assert_eq!(v["extrapolated_potentials"], true);
+    // The start's product and one per iteration in f64; the mixed run forms some by f32
+    // increments.
+    assert_eq!(v64["exact_f64_products"], 11);
+    assert!(v["exact_f64_products"].as_u64().unwrap() < 11);
+    // --no-extrapolation alone really reaches the solver: same plan, other sweep count.
+    let out_nx = tmp("plan_nx.npy");
+    let vnx = json(
+        &bin()
+            .arg("gw")
+            .arg(fixture("bumpy_sphere.off"))
+            .args(["--grid", "8", "--points", "60", "--iterations", "10"])
+            .args(["--no-extrapolation", "--json", "-o"])
+            .arg(&out_nx)
+            .output()
+            .unwrap(),
+    );
+    assert_ne!(vnx["sinkhorn_iterations"], v["sinkhorn_iterations"]);
+    let plan_nx = noniso_mesh::io::npy::read_npy(&out_nx).unwrap();
+    let l1_nx: f64 = plan
+        .data
+        .iter()
+        .zip(&plan_nx.data)
+        .map(|(a, b)| (a - b).abs())
+        .sum::<f64>()
+        / plan.data.iter().sum::<f64>();
+    assert!(l1_nx < 1e-6, "relative plan difference {l1_nx}");
     let plan64 = noniso_mesh::io::npy::read_npy(&out64).unwrap();
     let l1: f64 = plan
         .data

@@ -47,8 +47,9 @@ pub struct GwOptions {
     /// Warm-start each projection from the previous iteration's potentials. Default true.
     pub warm_potentials: bool,
     /// With [`Self::warm_potentials`]: start each projection from the potentials extrapolated
-    /// along the last two changes, f^i + ρ̂ (f^i − f^{i−1}) (same for g), with ρ̂ the observed
-    /// ratio of successive changes clipped to \[0, 1\]. Only the starting point moves: every
+    /// along their last change, f^i + ρ̂ (f^i − f^{i−1}), with ρ̂ the observed ratio of
+    /// successive changes of (f, g) clipped to \[0, 1\] (only f is moved: the projection's
+    /// first kernel rebuild recomputes g from f). Only the starting point moves: every
     /// projection still runs to [`SinkhornOptions::tol`]. On the thesis's layer workload
     /// (n = 1000, 32 × 32 grid, I = 50) it cut the sweeps from 1027 to 810 at α = 0.005 and
     /// from 6107 to 4821 at α = 0.00025, plans moving 0.9e-9–1.6e-9 in L1. Default true.
@@ -59,8 +60,9 @@ pub struct GwOptions {
     /// the last recomputation exceed [`Self::refresh_budget`], and at the last iteration. The
     /// f32 rounding is relative to the increments, which shrink as the iteration settles, so
     /// the result stays within the Sinkhorn tolerance of the all-f64 one: plan L1 differences
-    /// 5e-10–6e-10 on the thesis's layer workload (n = 1000, 32 × 32 grid, α = 0.005, I = 50;
-    /// 1.97 s instead of 2.70 s) and on n = 1000 random clouds (I = 10; 0.49 s instead of
+    /// 5.7e-10–1.2e-9 on the thesis's layer workload (n = 1000, 32 × 32 grid, I = 50,
+    /// α = 0.005–0.00025; 2.48 s instead of 4.41 s at α = 0.005 in the session-9 benchmark)
+    /// and, on 2026-12-14, 5e-10–6e-10 on n = 1000 random clouds (I = 10; 0.49 s instead of
     /// 0.58 s). Default true; false runs every product in f64.
     pub mixed_precision: bool,
     /// With [`Self::mixed_precision`]: iterations between exact f64 recomputations of X.
@@ -176,6 +178,7 @@ pub struct GwIteration {
 
 /// Convergence report of a GW run.
 #[derive(Debug, Clone, Default)]
+#[non_exhaustive]
 pub struct GwInfo {
     /// Outer iterations performed.
     pub iterations: usize,
@@ -484,7 +487,7 @@ fn run(
             f.fill(0.0);
             g.fill(0.0);
         } else if o.extrapolate_potentials {
-            extrap.predict(&mut f, &mut g);
+            extrap.predict(&mut f, &g);
         }
         let sinfo = project_in_place(&z, p.mu0, p.mu, &mut f, &mut g, &mut ws, &o.sinkhorn);
         // ln Γ^i = Z + f ⊕ g (needed by the next Z when η < 1 and by the tape; otherwise
@@ -593,8 +596,10 @@ impl Extrapolator {
         self.last.extend(f.iter().chain(g));
     }
 
-    /// Moves (f, g), which hold the last recorded potentials, by ρ̂ times the last change.
-    fn predict(&self, f: &mut [f64], g: &mut [f64]) {
+    /// Moves f, which holds the last recorded potential, by ρ̂ times its last change. ρ̂ is
+    /// read from the changes of (f, g); g itself is not moved, because the projection's first
+    /// kernel rebuild overwrites it with the column normalization of f.
+    fn predict(&self, f: &mut [f64], g: &[f64]) {
         if self.delta_prev.len() != self.delta.len() || self.delta.is_empty() {
             return;
         }
@@ -605,7 +610,7 @@ impl Extrapolator {
         }
         let rho = (num / den).clamp(0.0, 1.0);
         debug_assert_eq!(f.len() + g.len(), self.delta.len());
-        for (x, d) in f.iter_mut().chain(g.iter_mut()).zip(&self.delta) {
+        for (x, d) in f.iter_mut().zip(&self.delta) {
             *x += rho * d;
         }
     }

@@ -144,8 +144,9 @@ pub struct SinkhornOptions {
     /// refreshed every few sweeps, and inside [`crate::entropic_gw`] it carries over from one
     /// projection to the next. Same fixed point as ω = 1 (only the path changes). Default true:
     /// on the thesis's layer workload (FAUST mesh, n = 1000, 32 × 32 grid, α = 0.005, I = 50)
-    /// it cut the sweeps 2.7× (to 1027), and at α = 0.001 5.7× (to 2582)
-    /// (`cargo xtask bench gw`, docs/benchmarks.md).
+    /// it cut the sweeps 2.7× (to 1027), and at α = 0.001 5.7× (to 2582), measured on
+    /// 2026-12-14 before the extrapolated warm potentials (`cargo xtask bench gw`,
+    /// docs/benchmarks.md).
     pub adaptive: bool,
 }
 
