@@ -218,23 +218,20 @@ fn gw_plan_between_a_shape_and_the_grid() {
             .unwrap(),
     );
     assert_ne!(vnx["sinkhorn_iterations"], v["sinkhorn_iterations"]);
-    let plan_nx = noniso_mesh::io::npy::read_npy(&out_nx).unwrap();
-    let l1_nx: f64 = plan
-        .data
-        .iter()
-        .zip(&plan_nx.data)
-        .map(|(a, b)| (a - b).abs())
-        .sum::<f64>()
-        / plan.data.iter().sum::<f64>();
+    // Relative L1 distance of two written plans to the default one.
+    let rel_l1 = |other: &std::path::Path| -> f64 {
+        let q = noniso_mesh::io::npy::read_npy(other).unwrap();
+        let d: f64 = plan
+            .data
+            .iter()
+            .zip(&q.data)
+            .map(|(a, b)| (a - b).abs())
+            .sum();
+        d / plan.data.iter().sum::<f64>()
+    };
+    let l1_nx = rel_l1(&out_nx);
     assert!(l1_nx < 1e-6, "relative plan difference {l1_nx}");
-    let plan64 = noniso_mesh::io::npy::read_npy(&out64).unwrap();
-    let l1: f64 = plan
-        .data
-        .iter()
-        .zip(&plan64.data)
-        .map(|(a, b)| (a - b).abs())
-        .sum::<f64>()
-        / plan.data.iter().sum::<f64>();
+    let l1 = rel_l1(&out64);
     assert!(l1 < 1e-6, "relative plan difference {l1}");
     // Out-of-range ω and η are refused with their names.
     for (flag, value, named) in [("--omega", "2.5", "omega"), ("--eta", "0", "--eta")] {

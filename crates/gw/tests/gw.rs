@@ -4,7 +4,9 @@
 mod common;
 use common::*;
 use faer::Mat;
-use noniso_gw::{GwOptions, GwProblem, GwStart, SinkhornOptions, entropic_gw, entropic_gw_taped};
+use noniso_gw::{
+    GwOptions, GwProblem, GwResult, GwStart, SinkhornOptions, entropic_gw, entropic_gw_taped,
+};
 
 #[test]
 fn identical_point_sets_give_a_near_permutation() {
@@ -313,13 +315,31 @@ fn results_do_not_depend_on_the_thread_count() {
     assert!(many.gamma == one.gamma);
 }
 
-#[test]
-fn mixed_precision_matches_the_all_f64_iteration() {
-    let mut r = rng(21);
-    let (n0, n) = (150, 130);
+/// A 2-D cloud of n0 points against a 3-D one of n points (max-normalized distances) with
+/// random measures of equal mass.
+fn clouds(seed: u64, n0: usize, n: usize) -> (Mat<f64>, Mat<f64>, Vec<f64>, Vec<f64>) {
+    let mut r = rng(seed);
     let d0 = dist(&points(&mut r, n0, 2));
     let d = dist(&points(&mut r, n, 3));
     let (mu0, mu) = (random_measure(&mut r, n0), random_measure(&mut r, n));
+    (d0, d, mu0, mu)
+}
+
+/// ‖π_a − π_b‖₁ of two runs' couplings.
+fn coupling_l1(a: &GwResult, b: &GwResult, mu0: &[f64], mu: &[f64]) -> f64 {
+    let (pa, pb) = (a.coupling(mu0, mu), b.coupling(mu0, mu));
+    let mut l1 = 0.0;
+    for k in 0..pa.ncols() {
+        for i in 0..pa.nrows() {
+            l1 += (pa[(i, k)] - pb[(i, k)]).abs();
+        }
+    }
+    l1
+}
+
+#[test]
+fn mixed_precision_matches_the_all_f64_iteration() {
+    let (d0, d, mu0, mu) = clouds(21, 150, 130);
     let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
     let mut exact = GwOptions::with(5e-3, 30);
     exact.mixed_precision = false;
@@ -327,13 +347,7 @@ fn mixed_precision_matches_the_all_f64_iteration() {
     mixed.mixed_precision = true;
     let a = entropic_gw(&p, None, &exact).unwrap();
     let b = entropic_gw(&p, None, &mixed).unwrap();
-    let (pa, pb) = (a.coupling(&mu0, &mu), b.coupling(&mu0, &mu));
-    let mut l1 = 0.0;
-    for k in 0..n {
-        for i in 0..n0 {
-            l1 += (pa[(i, k)] - pb[(i, k)]).abs();
-        }
-    }
+    let l1 = coupling_l1(&a, &b, &mu0, &mu);
     // f32 rounding is present (the increments really are f32 products) ...
     assert!(l1 > 0.0);
     // ... but relative to the increments only. Products in f32 from scratch would perturb
@@ -363,11 +377,7 @@ fn mixed_precision_matches_the_all_f64_iteration() {
 
 #[test]
 fn extrapolated_potentials_reach_the_same_plans_in_fewer_sweeps() {
-    let mut r = rng(33);
-    let (n0, n) = (160, 140);
-    let d0 = dist(&points(&mut r, n0, 2));
-    let d = dist(&points(&mut r, n, 3));
-    let (mu0, mu) = (random_measure(&mut r, n0), random_measure(&mut r, n));
+    let (d0, d, mu0, mu) = clouds(33, 160, 140);
     let p = GwProblem::new(d0.as_ref(), d.as_ref(), &mu0, &mu).unwrap();
     for alpha in [5e-3, 1e-3] {
         let mut plain = GwOptions::with(alpha, 30);
@@ -378,13 +388,7 @@ fn extrapolated_potentials_reach_the_same_plans_in_fewer_sweeps() {
         let a = entropic_gw(&p, None, &plain).unwrap();
         let b = entropic_gw(&p, None, &extra).unwrap();
         assert!(a.info.all_projections_converged && b.info.all_projections_converged);
-        let (pa, pb) = (a.coupling(&mu0, &mu), b.coupling(&mu0, &mu));
-        let mut l1 = 0.0;
-        for k in 0..n {
-            for i in 0..n0 {
-                l1 += (pa[(i, k)] - pb[(i, k)]).abs();
-            }
-        }
+        let l1 = coupling_l1(&a, &b, &mu0, &mu);
         // Only the starting points of the projections differ, so the plans agree to the
         // Sinkhorn tolerance (1e-9 per projection, compounded over 30 iterations) ...
         assert!(l1 < 3e-8, "alpha {alpha}: plan L1 difference {l1}");
