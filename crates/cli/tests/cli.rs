@@ -151,25 +151,28 @@ fn basis_writes_an_npz_with_the_documented_arrays() {
 
 #[test]
 fn gw_plan_between_a_shape_and_the_grid() {
-    let out = tmp("plan.npy");
-    let v = json(
-        &bin()
-            .arg("gw")
+    // `noniso gw` on the bumpy sphere (60 samples) against the 8 × 8 grid ...
+    let gw = || {
+        let mut c = bin();
+        c.arg("gw")
             .arg(fixture("bumpy_sphere.off"))
-            .args([
-                "--grid",
-                "8",
-                "--points",
-                "60",
-                "--iterations",
-                "10",
-                "--json",
-                "-o",
-            ])
-            .arg(&out)
-            .output()
-            .unwrap(),
-    );
+            .args(["--grid", "8", "--points", "60"]);
+        c
+    };
+    // ... for 10 iterations with `extra` flags, its JSON report and plan written to `out`.
+    let run = |extra: &[&str], out: &std::path::Path| {
+        json(
+            &gw()
+                .args(["--iterations", "10"])
+                .args(extra)
+                .args(["--json", "-o"])
+                .arg(out)
+                .output()
+                .unwrap(),
+        )
+    };
+    let out = tmp("plan.npy");
+    let v = run(&[], &out);
     assert_eq!(v["n0"], 64);
     assert_eq!(v["n"], 60);
     assert!(v["gw_objective"].as_f64().unwrap().is_finite());
@@ -180,22 +183,9 @@ fn gw_plan_between_a_shape_and_the_grid() {
     // The all-f64, fixed-ω run from unextrapolated warm starts reaches the same plan (same
     // fixed points, other path).
     let out64 = tmp("plan64.npy");
-    let v64 = json(
-        &bin()
-            .arg("gw")
-            .arg(fixture("bumpy_sphere.off"))
-            .args(["--grid", "8", "--points", "60", "--iterations", "10"])
-            .args([
-                "--exact-f64",
-                "--omega",
-                "1",
-                "--no-extrapolation",
-                "--json",
-                "-o",
-            ])
-            .arg(&out64)
-            .output()
-            .unwrap(),
+    let v64 = run(
+        &["--exact-f64", "--omega", "1", "--no-extrapolation"],
+        &out64,
     );
     assert_eq!(v64["precision"], "f64");
     assert_eq!(v64["sinkhorn_overrelaxation"], 1.0);
@@ -207,16 +197,7 @@ fn gw_plan_between_a_shape_and_the_grid() {
     assert!(v["exact_f64_products"].as_u64().unwrap() < 11);
     // --no-extrapolation alone really reaches the solver: same plan, other sweep count.
     let out_nx = tmp("plan_nx.npy");
-    let vnx = json(
-        &bin()
-            .arg("gw")
-            .arg(fixture("bumpy_sphere.off"))
-            .args(["--grid", "8", "--points", "60", "--iterations", "10"])
-            .args(["--no-extrapolation", "--json", "-o"])
-            .arg(&out_nx)
-            .output()
-            .unwrap(),
-    );
+    let vnx = run(&["--no-extrapolation"], &out_nx);
     assert_ne!(vnx["sinkhorn_iterations"], v["sinkhorn_iterations"]);
     // Relative L1 distance of two written plans to the default one.
     let rel_l1 = |other: &std::path::Path| -> f64 {
@@ -235,10 +216,8 @@ fn gw_plan_between_a_shape_and_the_grid() {
     assert!(l1 < 1e-6, "relative plan difference {l1}");
     // Out-of-range ω and η are refused with their names.
     for (flag, value, named) in [("--omega", "2.5", "omega"), ("--eta", "0", "--eta")] {
-        let bad = bin()
-            .arg("gw")
-            .arg(fixture("bumpy_sphere.off"))
-            .args(["--grid", "8", "--points", "60", flag, value, "-o"])
+        let bad = gw()
+            .args([flag, value, "-o"])
             .arg(tmp("bad.npy"))
             .output()
             .unwrap();
@@ -248,17 +227,9 @@ fn gw_plan_between_a_shape_and_the_grid() {
     // --coupling writes π = [μ0]Γ[μ] of the same run; --samples says what the rows and
     // columns are: grid cells, and surface points given by face + barycentric weights.
     let (outc, samples) = (tmp("coupling.npy"), tmp("samples.npz"));
-    let vc = json(
-        &bin()
-            .arg("gw")
-            .arg(fixture("bumpy_sphere.off"))
-            .args(["--grid", "8", "--points", "60", "--iterations", "10"])
-            .args(["--coupling", "--json", "--samples"])
-            .arg(&samples)
-            .arg("-o")
-            .arg(&outc)
-            .output()
-            .unwrap(),
+    let vc = run(
+        &["--coupling", "--samples", samples.to_str().unwrap()],
+        &outc,
     );
     assert!(vc["plan_kind"].as_str().unwrap().starts_with("coupling"));
     assert!(v["plan_kind"].as_str().unwrap().starts_with("density"));
