@@ -4,9 +4,11 @@ energy: the same unit-area meshes, the same cotan stiffness W and lumped masses 
 port's TriMesh objects in place of its intrinsic-Delaunay operators), the same geodesic embeddings
 X1, X2, the same initial maps and the same alpha / beta schedule.
 
-usage: bench_rhm.py PORT_DIR DIR ITERS [--jobs J] [--embed]
+usage: bench_rhm.py PORT_DIR DIR ITERS [--jobs J] [--embed | --first-p21]
   refine: writes DIR/port_{12,21}_{face,bary}.npy (precise maps) and prints one JSON line with
           the refinement seconds and the port's own energy log;
+  --first-p21: instead writes the port's first P-step (P21 from the start, at beta_1) as
+          DIR/port_first21_{face,bary}.npy, for the exactness check;
   --embed: instead times the port's own embedding (QEM samples, heat geodesics, SMACOF, biharmonic
           fill) of both meshes and writes DIR/port_X{1,2}.npy.
 """
@@ -67,6 +69,14 @@ def main():
 
     p12 = init("12", m2.faces, m2.n_vertices)
     p21 = init("21", m1.faces, m1.n_vertices)
+    if "--first-p21" in sys.argv:
+        x12, x21 = p12 @ x2, p21 @ x1
+        p = rn.solve_P12(x2, x1, x21, x12, m2.area, m1.area, 5e-4, 5e-3, faces2=m1.faces,
+                         n_jobs=jobs, precise=True)
+        np.save(os.path.join(d, "port_first21_face.npy"), np.asarray(p.v2f_21, dtype=np.int64))
+        np.save(os.path.join(d, "port_first21_bary.npy"), np.asarray(p.bary_coords, dtype=np.float64))
+        print(json.dumps({"first_p21": True}))
+        return
     t = time.time()
     p12o, p21o, log = rn.rhm_refine_fast(
         m1, m2, x1, x2, p12, p21, nit_max=iters, nit_min=iters, precise=True,

@@ -44,6 +44,7 @@ struct Args {
     iterations: usize,
     jobs: usize,
     port_embedding: bool,
+    trajectory: bool,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -53,6 +54,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         iterations: 200,
         jobs: 2,
         port_embedding: true,
+        trajectory: false,
     };
     let mut it = args.iter();
     while let Some(x) = it.next() {
@@ -71,6 +73,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--iterations" => a.iterations = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?,
             "--jobs" => a.jobs = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?,
             "--no-port-embedding" => a.port_embedding = false,
+            "--trajectory" => a.trajectory = true,
             _ => return Err(format!("unknown argument {x:?}\n{USAGE}")),
         }
     }
@@ -150,6 +153,150 @@ fn agreement(a: &PreciseMap, b: &PreciseMap, tgt: &TriMesh) -> (usize, f64) {
     (same, dev / tgt.total_area().sqrt())
 }
 
+/// The port's first P21 step against the exact projection: (rows farther by more than 1e-12
+/// relative, the largest excess of squared distance, the mean exact squared distance).
+fn first_p21_check(
+    m1: &TriMesh,
+    m2: &TriMesh,
+    x1: &faer::Mat<f64>,
+    x2: &faer::Mat<f64>,
+    i12: &PreciseMap,
+    i21: &PreciseMap,
+    port: &PreciseMap,
+) -> Result<(usize, f64, f64), String> {
+    let (alpha, beta) = (5e-4f64, 5e-3f64);
+    let apply = |p: &PreciseMap, faces: &[[u32; 3]], x: &faer::Mat<f64>| {
+        faer::Mat::<f64>::from_fn(p.points.len(), x.ncols(), |r, c| {
+            let sp = &p.points[r];
+            let f = faces[sp.face as usize];
+            (0..3).map(|k| sp.bary[k] * x[(f[k] as usize, c)]).sum()
+        })
+    };
+    let x12 = apply(i12, m2.faces(), x2);
+    let x21 = apply(i21, m1.faces(), x1);
+    let m = x1.ncols();
+    let (wb, wc) = ((1.0 - alpha).sqrt(), beta.sqrt());
+    let target = faer::Mat::<f64>::from_fn(m1.n_vertices(), 2 * m, |r, c| {
+        if c < m {
+            wb * x12[(r, c)]
+        } else {
+            wc * x1[(r, c - m)]
+        }
+    });
+    let queries = faer::Mat::<f64>::from_fn(m2.n_vertices(), 2 * m, |r, c| {
+        if c < m {
+            wb * x2[(r, c)]
+        } else {
+            wc * x21[(r, c - m)]
+        }
+    });
+    let emb = noniso_project::EmbeddedMesh::from_mat(m1.faces(), target.as_ref()).map_err(s)?;
+    let t = noniso_project::ProjectionTarget::new(emb, &noniso_project::ProjectOptions::default());
+    let ours = t.project_mat(queries.as_ref()).map_err(s)?;
+    let sq = |sp: &SurfacePoint, r: usize| -> f64 {
+        let f = m1.faces()[sp.face as usize];
+        (0..2 * m)
+            .map(|c| {
+                let y: f64 = (0..3)
+                    .map(|k| sp.bary[k] * target[(f[k] as usize, c)])
+                    .sum();
+                (y - queries[(r, c)]).powi(2)
+            })
+            .sum()
+    };
+    let (mut worse, mut excess, mut mean) = (0usize, 0.0f64, 0.0f64);
+    for r in 0..m2.n_vertices() {
+        let (d_ours, d_port) = (sq(&ours.points[r], r), sq(&port.points[r], r));
+        mean += d_ours;
+        if d_port > d_ours * (1.0 + 1e-12) + 1e-18 {
+            worse += 1;
+            excess = excess.max(d_port - d_ours);
+        }
+        if d_ours > d_port * (1.0 + 1e-9) + 1e-18 {
+            return Err(format!(
+                "row {r}: our projection ({d_ours:e}) is farther than the port's ({d_port:e})"
+            ));
+        }
+    }
+    Ok((worse, excess, mean / m2.n_vertices() as f64))
+}
+
+/// Our RHM from the start after increasing iteration counts, and at other α: how the maps move.
+fn trajectory(
+    b: &BenchmarkPair,
+    x1: &faer::Mat<f64>,
+    x2: &faer::Mat<f64>,
+    i12: &PreciseMap,
+    i21: &PreciseMap,
+) -> Result<String, String> {
+    let p = &b.problem;
+    let (m1, m2) = (p.source().mesh(), p.target().mesh());
+    let mut md = String::from(
+        "| α | iterations | Ē | geodesic error (mean / sym) | conformal median | reversibility | image area ratio |\n|---|---:|---:|---|---:|---:|---:|\n",
+    );
+    let start = RhmStart {
+        p12: Some(i12.clone()),
+        p21: Some(i21.clone()),
+        ..Default::default()
+    };
+    // The start's reverse map against the reverse pair's ground truth.
+    let rb = BenchmarkPair::load(
+        crate::data::data_root(),
+        b.pair.paths.dataset,
+        &b.pair.target_name,
+        &b.pair.source_name,
+        20,
+    )
+    .map_err(s)?;
+    let er = rb
+        .evaluate(&PointwiseMap::Precise(i21.clone()))
+        .map_err(s)?;
+    let g = er.geodesic_error.as_ref();
+    md += &format!(
+        "start M2 → M1: geodesic error {:.4} / sym {:.4}\n\n",
+        g.map_or(f64::NAN, |g| g.mean),
+        g.and_then(|g| g.sym_mean).unwrap_or(f64::NAN)
+    );
+    for (alpha, its, order) in [
+        (
+            5e-4,
+            vec![1usize, 5, 20, 50, 100, 200],
+            UpdateOrder::ForwardFirst,
+        ),
+        (5e-4, vec![1usize, 5, 20, 200], UpdateOrder::ReverseFirst),
+        (5e-5, vec![200], UpdateOrder::ForwardFirst),
+    ] {
+        for n in its {
+            let pr = RhmProblem::new(m1, m2, x1.as_ref(), x2.as_ref()).map_err(s)?;
+            let mut o = RhmOptions::default().with_iterations(n).with_alpha(alpha);
+            o.tol = 0.0;
+            o.order = order;
+            let r = RhmSolver::new(pr, &[], &o)
+                .map_err(s)?
+                .run(&start, &mut |_| {})
+                .map_err(s)?;
+            let e = b
+                .evaluate_with(
+                    &PointwiseMap::Precise(r.map12.clone()),
+                    Some(&PointwiseMap::Precise(r.map21.clone())),
+                )
+                .map_err(s)?;
+            let g = e.geodesic_error.as_ref();
+            md += &format!(
+                "| {alpha:.0e} {order:?} | {n} | {:.4e} | {:.4} / {:.4} | {:.3} | {:.4} | {:.3} |\n",
+                r.info.history.last().map_or(f64::NAN, |h| h.energy),
+                g.map_or(f64::NAN, |g| g.mean),
+                g.and_then(|g| g.sym_mean).unwrap_or(f64::NAN),
+                e.conformal_distortion.median,
+                e.reversibility.as_ref().map_or(f64::NAN, |r| r.mean),
+                e.image_area_ratio
+            );
+            eprintln!("{md}");
+        }
+    }
+    Ok(md)
+}
+
 struct Row {
     name: String,
     report: EvalReport,
@@ -186,7 +333,7 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
     let _ = writeln!(
         md,
         "## bench rhm: RHM against the public NumPy port (`../shared/peers/rhm-port`, MIT, upstream RobinMagnet/ReversibleHarmonicMaps@8d5e968)\n\n\
-         Same run, same machine (2 cores). Both sides minimize the same (3.11): our unit-area meshes, cotan W and lumped A (set on the port's TriMesh objects), our geodesic embeddings X1, X2 (m = 8), the same start (our automatic ZoomOut 20 → 80 in each direction), α = 5e-4, β_k = 5e-3·k, precise P-steps, the port's update order (P21, X21, P12, X12), the port with n_jobs = {}. \
+         Same run, same machine (2 cores). Both sides minimize the same (3.11): our unit-area meshes, cotan W and lumped A (set on the port's TriMesh objects), our geodesic embeddings X1, X2 (m = 8), the same start (our automatic ZoomOut 20 → 80 and its nearest-neighbour inverse), α = 5e-4, β_k = 5e-3·k, precise P-steps, the port's update order (P21, X21, P12, X12), the port with n_jobs = {}. \
          Ē: (3.11) at β_N of each side's final maps with both X's re-solved exactly (the X-step depends on the maps only), evaluated by our code for both. Agreement: rows on the same face with barycentric weights within 1e-6.\n",
         a.jobs
     );
@@ -199,12 +346,16 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
         let p = &b.problem;
         let (m1, m2) = (p.source().mesh(), p.target().mesh());
         // The start: our automatic ZoomOut in both directions.
-        let mut mo = MatchOptions::default();
-        mo.reverse = true;
+        let mo = MatchOptions::default();
         let t = Instant::now();
         let z = run(p, &Init::Automatic, &[Stage::ZoomOut], &mo, &mut |_| {}).map_err(s)?;
         let t_start = t.elapsed().as_secs_f64();
-        let z21 = z.map21.clone().ok_or("reverse ZoomOut")?;
+        // The reverse start is the nearest-neighbour inverse of the forward map (§3.3.2): the
+        // independent reverse ZoomOut can land on the mirror image of a symmetric shape, and
+        // RHM would then reconcile the two maps on whichever it updates first.
+        let z21 = PointwiseMap::Vertex(
+            noniso_refine::problem::nearest_inverse(&z.map12, m1, m2).map_err(s)?,
+        );
         let (i12, i21) = (z.map12.to_precise(m2), z21.to_precise(m1));
         // Our embeddings (timed), their fit on held-back pairs.
         let eo = EmbeddingOptions::default();
@@ -215,6 +366,10 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
         let held = |m: &TriMesh| (m.n_vertices() / 2) as u32;
         let fit1 = embedding_fit(m1, &e1, 20, held(m1));
         let fit2 = embedding_fit(m2, &e2, 20, held(m2));
+        if a.trajectory {
+            md += &trajectory(&b, &e1.coords, &e2.coords, &i12, &i21)?;
+            continue;
+        }
         let dir = workspace_root()
             .join("target")
             .join("bench-rhm")
@@ -253,6 +408,22 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             read_precise(&dir, "port_12")?,
             read_precise(&dir, "port_21")?,
         );
+        // Exactness of the first P-step (P21 from the start at β_1): the port's rows against the
+        // exact projection onto M1 embedded as [√(1−α) X12 | √β1 X21-side] (unit areas).
+        run_script_with(
+            &py,
+            "bench_rhm.py",
+            &[
+                port.display().to_string(),
+                dir.display().to_string(),
+                "0".into(),
+                "--jobs".into(),
+                a.jobs.to_string(),
+                "--first-p21".into(),
+            ],
+        )?;
+        let first = read_precise(&dir, "port_first21")?;
+        let exact = first_p21_check(m1, m2, &e1.coords, &e2.coords, &i12, &i21, &first)?;
         // Ours, N iterations in the port's order, no early stop.
         let pr = RhmProblem::new(m1, m2, e1.coords.as_ref(), e2.coords.as_ref()).map_err(s)?;
         let mut o = RhmOptions::default().with_iterations(n);
@@ -384,6 +555,14 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             "| maps agreeing after {n} iterations | | 12: {same12}/{} (max image distance {dev12:.1e}), 21: {same21}/{} ({dev21:.1e}) | |",
             m1.n_vertices(),
             m2.n_vertices()
+        );
+        let _ = writeln!(
+            md,
+            "| first P-step (P21 from the start): rows farther than the exact projection | {}/{} (worst excess {:.1e} of a mean squared distance {:.1e}) | 0 (never farther than the port's on any row) | |",
+            exact.0,
+            m2.n_vertices(),
+            exact.1,
+            exact.2
         );
         match &port_emb {
             Some((t, f1, f2)) => {

@@ -135,8 +135,8 @@ pub fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
         );
         println!("  area distortion: mean {:.4}", report.area_distortion.mean);
         println!(
-            "  coverage {:.4}, image area ratio {:.4}",
-            report.coverage, report.image_area_ratio
+            "  coverage {:.4} (faces touched), surface coverage {:.4} (area within one edge length), image area ratio {:.4}",
+            report.coverage, report.surface_coverage, report.image_area_ratio
         );
         if let Some(r) = &report.reversibility {
             println!(

@@ -293,6 +293,43 @@ pub fn coverage(source: &TriMesh, target: &TriMesh, map: &MapPoints) -> Result<f
     Ok(covered / target.total_area())
 }
 
+/// Resolution-independent coverage of the target: the fraction of the target's area (lumped
+/// vertex areas) within one target mean edge length h of the *image surface*, the triangles
+/// spanned by the images of the corners of each source face (in R³). A bijective map's image
+/// triangles tile the target whatever the two resolutions, so this is near 1 for it and for
+/// a 5k-vertex source on a 14k-face target alike, while [`coverage`] (faces touched by image
+/// points) is bounded by the ratio of the resolutions. A map collapsing onto a region covers
+/// that region and its h-neighbourhood only. Source faces with an unmatched corner are left
+/// out; with no matched face the coverage is 0.
+pub fn surface_coverage(source: &TriMesh, target: &TriMesh, map: &MapPoints) -> Result<f64> {
+    map.validate(source, target)?;
+    let images = map.positions(target);
+    let faces: Vec<[u32; 3]> = source
+        .faces()
+        .iter()
+        .filter(|f| f.iter().all(|&v| images[v as usize].is_some()))
+        .copied()
+        .collect();
+    if faces.is_empty() {
+        return Ok(0.0);
+    }
+    let coords: Vec<f64> = images.iter().flat_map(|p| p.unwrap_or([0.0; 3])).collect();
+    let emb = noniso_project::EmbeddedMesh::new(&faces, coords, 3)?;
+    let t = noniso_project::ProjectionTarget::new(emb, &noniso_project::ProjectOptions::default());
+    let q: Vec<f64> = target.vertices().iter().flatten().copied().collect();
+    let proj = t.project(&q)?;
+    let h2 = target.mean_edge_length().powi(2);
+    let a = target.vertex_dual_areas();
+    let covered: f64 = proj
+        .sq_dist
+        .iter()
+        .zip(a)
+        .filter(|(d, _)| **d <= h2)
+        .map(|(_, a)| a)
+        .sum();
+    Ok(covered / a.iter().sum::<f64>())
+}
+
 /// Reversibility of a pair of maps, measured on M1: per vertex v of M1 the Euclidean distance
 /// ‖(P12 P21 V1)_v − v‖ / √area(M1) between v and its round trip M1 → M2 → M1 (the image of v
 /// on M2 mapped back through P21 by barycentric interpolation of the images of the corners),

@@ -69,6 +69,9 @@ pub enum EvalError {
     /// PNG encoding failed.
     #[error("png: {0}")]
     Png(String),
+    /// A projection onto an image surface failed.
+    #[error(transparent)]
+    Project(#[from] noniso_project::ProjectError),
 }
 
 /// Result alias of the evaluation crate.

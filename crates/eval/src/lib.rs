@@ -30,7 +30,7 @@ pub use dataset::{Dataset, DatasetCheck, DatasetPaths, Pair, check_dataset, data
 pub use distortion::{
     DistortionOptions, DistortionStats, Reversibility, area_distortion, conformal_distortion,
     coverage, image_area_ratio, mean_curvature_error, reversibility, segmentation_compatibility,
-    triangle_conformal_distortion,
+    surface_coverage, triangle_conformal_distortion,
 };
 pub use error::{EvalError, Result};
 pub use geodesic_error::{

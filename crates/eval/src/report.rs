@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::distortion::{
     DistortionOptions, DistortionStats, Reversibility, area_distortion, conformal_distortion,
     coverage, image_area_ratio, mean_curvature_error, reversibility, segmentation_compatibility,
+    surface_coverage,
 };
 use crate::error::Result;
 use crate::geodesic_error::{
@@ -54,8 +55,12 @@ pub struct EvalReport {
     pub area_distortion: DistortionStats,
     /// ‖P12 H2 − H1‖ in the A1 norm, on unit-area meshes.
     pub mean_curvature_error: f64,
-    /// Fraction of the target area touched by image points (see [`crate::coverage`]).
+    /// Fraction of the target area touched by image points (see [`crate::coverage`]; bounded
+    /// by the ratio of the resolutions).
     pub coverage: f64,
+    /// Fraction of the target area within one target mean edge length of the image triangles
+    /// (see [`crate::surface_coverage`]; resolution-independent).
+    pub surface_coverage: f64,
     /// Total image-triangle area ÷ target area.
     pub image_area_ratio: f64,
     /// Round-trip distance M1 → M2 → M1, when the reverse map is given.
@@ -113,6 +118,7 @@ pub fn evaluate(
         area_distortion: area_distortion(source, target, map, &opts.distortion)?,
         mean_curvature_error: mean_curvature_error(source, target, map)?,
         coverage: coverage(source, target, map)?,
+        surface_coverage: surface_coverage(source, target, map)?,
         image_area_ratio: image_area_ratio(source, target, map)?,
         reversibility,
         segmentation_compatibility,

@@ -362,6 +362,37 @@ fn coverage_counts_touched_faces() {
     assert!((coverage(&m, &m, &on_edge).unwrap() - h2).abs() < 1e-12);
 }
 
+/// The identity from a 6 × 6 grid onto a 24 × 24 grid of the same square: the image points
+/// touch few of the fine faces, but the image triangles tile the square, so the surface
+/// coverage is 1; collapsing the right half onto the line x = 1/2 leaves the left half plus a
+/// band of one fine edge length; collapsing everything onto one vertex leaves a disk of that
+/// radius.
+#[test]
+fn surface_coverage_does_not_depend_on_the_resolutions() {
+    let (coarse, fine) = (grid(6, 6, 1.0, 1.0), grid(24, 24, 1.0, 1.0));
+    let rows: Vec<Option<u32>> = (0..=6)
+        .flat_map(|j| (0..=6).map(move |i| Some(vid(24, 4 * i, 4 * j))))
+        .collect();
+    let id = MapPoints::from_rows(&rows, &fine).unwrap();
+    let touched = coverage(&coarse, &fine, &id).unwrap();
+    let surf = surface_coverage(&coarse, &fine, &id).unwrap();
+    assert!(touched < 0.45, "touched faces {touched}");
+    assert!((surf - 1.0).abs() < 1e-12, "surface coverage {surf}");
+    // Right half folded onto x = 1/2.
+    let half: Vec<Option<u32>> = (0..=6)
+        .flat_map(|j| (0..=6).map(move |i| Some(vid(24, 4 * i.min(3), 4 * j))))
+        .collect();
+    let half = MapPoints::from_rows(&half, &fine).unwrap();
+    let s = surface_coverage(&coarse, &fine, &half).unwrap();
+    // Fine vertices with x ≤ 1/2 + h (h = the fine mean edge length, between 1/24 and √2/24):
+    // 13 or 14 of the 25 columns, weighted by their dual areas.
+    assert!(s > 0.5 && s < 14.0 / 24.0 + 1e-9, "half collapse {s}");
+    let one =
+        MapPoints::from_rows(&vec![Some(vid(24, 12, 12)); coarse.n_vertices()], &fine).unwrap();
+    let s1 = surface_coverage(&coarse, &fine, &one).unwrap();
+    assert!(s1 > 0.0 && s1 < 0.03, "point collapse {s1}");
+}
+
 #[test]
 fn reversibility_of_round_trips() {
     let n = 8;

@@ -285,6 +285,11 @@ pub struct PairEvaluation {
     pub coverage: f64,
     /// Image area ratio.
     pub image_area_ratio: f64,
+    /// Fraction of the target area within one mean edge length of the image triangles
+    /// (`noniso_eval::surface_coverage`, resolution-independent); 0 in tables written
+    /// before it existed.
+    #[serde(default)]
+    pub surface_coverage: f64,
 }
 
 /// One row of the results table (and the per-pair report).
@@ -645,6 +650,7 @@ fn evaluate_pair(
         conformal_distortion_median: r.conformal_distortion.median,
         coverage: r.coverage,
         image_area_ratio: r.image_area_ratio,
+        surface_coverage: r.surface_coverage,
     })
 }
 
@@ -656,7 +662,7 @@ fn evaluate_pair(
 /// `Io` / plotting errors.
 pub fn write_table(out: &Path, rows: &[PairResult]) -> Result<()> {
     let mut csv = String::from(
-        "name,source,target,status,seconds,source_vertices,target_vertices,geodesic_error.mean,geodesic_error.sym_mean,conformal_distortion.median,coverage,image_area_ratio,map,error\n",
+        "name,source,target,status,seconds,source_vertices,target_vertices,geodesic_error.mean,geodesic_error.sym_mean,conformal_distortion.median,coverage,image_area_ratio,map,error,surface_coverage\n",
     );
     let num = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.6}"));
     let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
@@ -664,7 +670,7 @@ pub fn write_table(out: &Path, rows: &[PairResult]) -> Result<()> {
         let e = r.evaluation.as_ref();
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.3},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{:.3},{},{},{},{},{},{},{},{},{},{}",
             quote(&r.name),
             quote(&r.source),
             quote(&r.target),
@@ -679,6 +685,7 @@ pub fn write_table(out: &Path, rows: &[PairResult]) -> Result<()> {
             num(e.map(|e| e.image_area_ratio)),
             r.map.as_deref().unwrap_or(""),
             r.error.as_deref().map(quote).unwrap_or_default(),
+            num(e.map(|e| e.surface_coverage)),
         );
     }
     atomic_write(&out.join("results.csv"), csv.as_bytes())?;
@@ -701,6 +708,7 @@ pub fn write_table(out: &Path, rows: &[PairResult]) -> Result<()> {
         },
         "conformal_distortion": {"median": mean(&|e| Some(e.conformal_distortion_median)), "note": "mean over pairs of the per-pair medians"},
         "coverage": mean(&|e| Some(e.coverage)),
+        "surface_coverage": mean(&|e| Some(e.surface_coverage)),
         "timings": {"total_s": rows.iter().map(|r| r.seconds).sum::<f64>()},
         "rows": rows,
     });

@@ -11,9 +11,10 @@
 //! - `dnd`: denoises the current pointwise map into a precise map with DND's k1 × k2 (Fig. 2.3:
 //!   60 × 50), or deblurs the current C12 when there is no pointwise map yet.
 //! - `rhm`: reversible harmonic maps (thesis ch. 3), joint in both directions: it starts from
-//!   both chains' current maps (or functional maps), or, as the first stage, from the
-//!   initialization itself (landmarks: the geodesic Voronoi start of §3.3.2), and leaves a
-//!   precise map in each direction. A chain with `rhm` always runs M2 → M1 as well.
+//!   chain's current map and its nearest-neighbour inverse (or its functional map), or, as the
+//!   first stage, from the initialization itself (landmarks: the geodesic Voronoi start of
+//!   §3.3.2), and leaves a precise map in each direction; the reverse chain continues from
+//!   RHM's map M2 → M1.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -56,7 +57,8 @@ pub fn prepare(
 /// How a chain started.
 #[derive(Debug, Clone, Serialize)]
 pub struct InitReport {
-    /// `automatic`, `landmarks`, `pointwise` or `functional`.
+    /// `automatic`, `landmarks`, `pointwise` or `functional`; `rhm` for a reverse chain that
+    /// starts at the joint `rhm` stage.
     pub kind: &'static str,
     /// Size of the starting C12 (None for a pointwise start).
     pub k: Option<usize>,
@@ -199,25 +201,22 @@ pub fn run(
     init.check(p)?;
     let joint = stages.contains(&Stage::Rhm);
     let q = p.reversed();
-    let ri = if opts.reverse || joint {
-        Some(init.reversed(p)?)
+    // Without `rhm` the reverse chain runs from `Init::reversed`; with it, the reverse chain
+    // starts from RHM's map M2 → M1 (the stages before it would be discarded).
+    let mut rev = if opts.reverse && !joint {
+        Some(start_chain(&q, &init.reversed(p)?, opts)?)
     } else {
         None
     };
     let mut fwd = start_chain(p, init, opts)?;
-    let mut rev = match &ri {
-        Some(ri) => Some(start_chain(&q, ri, opts)?),
-        None => None,
-    };
     for (i, &stage) in stages.iter().enumerate() {
         if stage == Stage::Rhm {
-            let rev = rev.as_mut().expect("a joint chain runs both directions");
             let start = if i == 0 && !matches!(init, Init::Automatic) {
                 init.clone()
             } else {
-                rhm_start(&fwd, rev)
+                rhm_start(&fwd)
             };
-            rhm_stage(p, &start, &mut fwd, rev, opts, progress)?;
+            rhm_stage(p, &start, &mut fwd, &mut rev, opts, progress)?;
         } else {
             step(p, &mut fwd, stage, opts, progress)?;
             if let Some(r) = rev.as_mut() {
@@ -272,19 +271,14 @@ fn start_chain(p: &PairProblem, init: &Init, opts: &MatchOptions) -> Result<Chai
     })
 }
 
-/// RHM's start from the two chains' states: their pointwise maps, else their functional maps.
-fn rhm_start(fwd: &Chain, rev: &Chain) -> Init {
-    match (&fwd.map, &rev.map, &fwd.fmap, &rev.fmap) {
-        (Some(a), Some(b), _, _) => Init::Pointwise {
-            map12: a.clone(),
-            map21: Some(b.clone()),
-        },
-        (Some(a), None, _, _) => Init::map(a.clone()),
-        (None, _, Some(c), c21) => Init::Functional {
-            c12: c.clone(),
-            c21: c21.clone(),
-        },
-        (None, _, None, _) => unreachable!("a chain always has a map or a fmap"),
+/// RHM's start from the forward chain's state: its pointwise map with the nearest-neighbour
+/// inverse (§3.3.2: the two directions then agree; an independent reverse chain can land on
+/// the mirror image of a symmetric shape), else its functional map (C21 = C12ᵀ).
+fn rhm_start(fwd: &Chain) -> Init {
+    match (&fwd.map, &fwd.fmap) {
+        (Some(m), _) => Init::map(m.clone()),
+        (None, Some(c)) => Init::fmap(c.clone()),
+        (None, None) => unreachable!("a chain always has a map or a fmap"),
     }
 }
 
@@ -292,7 +286,7 @@ fn rhm_stage(
     p: &PairProblem,
     start: &Init,
     fwd: &mut Chain,
-    rev: &mut Chain,
+    rev: &mut Option<Chain>,
     opts: &MatchOptions,
     progress: ProgressFn<'_>,
 ) -> Result<()> {
@@ -317,9 +311,20 @@ fn rhm_stage(
         stress_target: out.embeddings.1.stress,
     };
     let seconds = t.elapsed().as_secs_f64();
+    let rev = rev.get_or_insert_with(|| Chain {
+        map: None,
+        fmap: None,
+        stage_maps: Vec::new(),
+        init: InitReport {
+            kind: "rhm",
+            k: None,
+            seconds: 0.0,
+        },
+        stages: Vec::new(),
+    });
     for (chain, map, secs) in [
         (&mut *fwd, r.map12.clone(), seconds),
-        (&mut *rev, r.map21.clone(), 0.0),
+        (rev, r.map21.clone(), 0.0),
     ] {
         chain.stages.push(StageReport {
             method: Stage::Rhm,

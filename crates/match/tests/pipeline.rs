@@ -213,7 +213,8 @@ fn rhm_as_a_stage_makes_the_two_directions_reversible() {
     let st = &json["stages"][1];
     assert_eq!(st["method"], "rhm");
     assert!(st["rhm"]["iterations"].as_u64().unwrap() > 10);
-    let rev = &json["reverse"][1][1];
+    assert_eq!(json["reverse"][0]["kind"], "rhm");
+    let rev = &json["reverse"][1][0];
     assert_eq!(rev["method"], "rhm");
     assert_eq!(rev["seconds"], 0.0);
 }
