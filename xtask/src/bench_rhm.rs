@@ -568,7 +568,7 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             Some((t, f1, f2)) => {
                 let _ = writeln!(
                     md,
-                    "| embedding of both meshes, s | {t:.1} | {t_emb:.2} | {:.0}× |",
+                    "| embedding of both meshes, s | {t:.1} | {t_emb:.2} | {:.1}× |",
                     t / t_emb
                 );
                 let _ = writeln!(

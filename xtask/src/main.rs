@@ -15,6 +15,8 @@ mod repro_auto;
 mod repro_dnd;
 mod repro_gw;
 mod repro_match;
+mod repro_rhm;
+mod repro_rhm_figs;
 mod suite;
 mod tsne;
 

@@ -106,6 +106,11 @@ pub fn entries() -> Vec<Entry> {
             run: match_tosca_wksini,
         },
         Entry {
+            name: "rhm.tosca_wksini",
+            quick: true,
+            run: rhm_tosca_wksini,
+        },
+        Entry {
             name: "dnd.faust_gt_deblur",
             quick: true,
             run: dnd_faust_gt_deblur,
@@ -684,6 +689,52 @@ fn match_tosca_wksini(root: &Path) -> Result<Vec<Figure>, String> {
             "zoomout_dnd_conformal_median",
             rd.conformal_distortion.median,
         ),
+        Figure::timing("run_s", t_run),
+    ])
+}
+
+/// RHM (ch. 3, the paper's defaults) on a tosca_noniso pair from both published WKSini_direct
+/// maps: accuracy, reversibility, and the largest relative rise of Ē between two iterations at
+/// the same β on a real pair (the block coordinate descent never raises it; the floor allows
+/// round-off only).
+fn rhm_tosca_wksini(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::Dataset;
+    use noniso_match::BenchmarkPair;
+    use noniso_mesh::PointwiseMap;
+    use noniso_refine::Init;
+    use noniso_refine::rhm::{RhmOptions, rhm};
+    let b = BenchmarkPair::load(root, Dataset::ToscaNoniso5k, "8_gorilla_01", "8_man_01", 20)
+        .map_err(err)?;
+    let init = Init::Pointwise {
+        map12: b.published_map("WKSini_direct").map_err(err)?,
+        map21: Some(b.published_reverse_map("WKSini_direct").map_err(err)?),
+    };
+    let t = Instant::now();
+    let out = rhm(&b.problem, &init, &RhmOptions::default()).map_err(err)?;
+    let t_run = t.elapsed().as_secs_f64();
+    let h = &out.result.info.history;
+    let rise = h
+        .windows(2)
+        .filter(|w| w[0].beta == w[1].beta)
+        .map(|w| ((w[1].energy - w[0].energy) / w[0].energy.abs()).max(0.0))
+        .fold(0.0, f64::max);
+    let r = b
+        .evaluate_with(
+            &PointwiseMap::Precise(out.result.map12.clone()),
+            Some(&PointwiseMap::Precise(out.result.map21.clone())),
+        )
+        .map_err(err)?;
+    let g = r.geodesic_error.as_ref().ok_or("no geodesic error")?;
+    Ok(vec![
+        Figure::accuracy("geodesic_error_mean", g.mean),
+        Figure::accuracy("geodesic_error_sym_mean", g.sym_mean.unwrap_or(f64::NAN)),
+        Figure::accuracy("conformal_median", r.conformal_distortion.median),
+        Figure::accuracy(
+            "reversibility_mean",
+            r.reversibility.as_ref().map_or(f64::NAN, |x| x.mean),
+        ),
+        Figure::accuracy("surface_coverage_deficit", 1.0 - r.surface_coverage),
+        Figure::accuracy("energy_rise_at_fixed_beta", rise),
         Figure::timing("run_s", t_run),
     ])
 }

@@ -258,6 +258,19 @@ impl Pair {
         )
     }
 
+    /// The published map of `method` the other way, target → source (`B_A.map`), when the
+    /// dataset has it (tosca_noniso_5k publishes both directions of its test pairs).
+    pub fn load_reverse_map_rows(&self, method: &str) -> Result<Vec<Option<u32>>> {
+        let p = self.paths.map(method, &self.target_name, &self.source_name);
+        must_exist(&p, "published reverse map")?;
+        read_map(
+            &p,
+            IndexBase::for_map_method(method),
+            Some(self.target.n_vertices()),
+            Some(self.source.n_vertices()),
+        )
+    }
+
     /// The published map of `method` as surface points on the target.
     pub fn load_map(&self, method: &str) -> Result<MapPoints> {
         MapPoints::from_rows(&self.load_map_rows(method)?, &self.target)

@@ -133,4 +133,16 @@ impl BenchmarkPair {
             targets: rows.iter().map(|r| r.unwrap_or(0)).collect(),
         }))
     }
+
+    /// The published map of `method` target → source (`B_A.map`), with the convention of
+    /// [`BenchmarkPair::published_map`].
+    ///
+    /// # Errors
+    /// Reading errors (a missing file among them).
+    pub fn published_reverse_map(&self, method: &str) -> Result<PointwiseMap> {
+        let rows = self.pair.load_reverse_map_rows(method)?;
+        Ok(PointwiseMap::Vertex(noniso_mesh::VertexMap {
+            targets: rows.iter().map(|r| r.unwrap_or(0)).collect(),
+        }))
+    }
 }

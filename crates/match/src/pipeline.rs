@@ -164,6 +164,9 @@ pub struct MatchResult {
     pub stage_maps: Vec<PointwiseMap>,
     /// The final map M2 → M1, when [`MatchOptions::reverse`].
     pub map21: Option<PointwiseMap>,
+    /// The reverse chain's map after each of its stages (empty without a reverse chain; a
+    /// reverse chain started by `rhm` has the stages from `rhm` on).
+    pub stage_maps21: Vec<PointwiseMap>,
     /// The report.
     pub report: MatchReport,
 }
@@ -241,11 +244,13 @@ pub fn run(
             total_s: t0.elapsed().as_secs_f64(),
         },
     };
+    let (map21, stage_maps21) = rev.map_or((None, Vec::new()), |r| (r.map, r.stage_maps));
     Ok(MatchResult {
         map12: fwd.map.expect("every stage leaves a map"),
         fmap12: fwd.fmap,
         stage_maps: fwd.stage_maps,
-        map21: rev.and_then(|r| r.map),
+        map21,
+        stage_maps21,
         report,
     })
 }
