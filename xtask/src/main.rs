@@ -17,6 +17,8 @@ mod repro_gw;
 mod repro_match;
 mod repro_rhm;
 mod repro_rhm_figs;
+mod repro_rhm_lm;
+mod repro_rhm_more;
 mod suite;
 mod tsne;
 

@@ -189,9 +189,10 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             _ => return Err(format!("unknown argument {a:?}")),
         }
     }
-    let full = n_pairs == usize::MAX
-        && which == "both"
-        && opts.rhm.max_iterations == MatchOptions::default().rhm.max_iterations;
+    // A run on both datasets at the paper's iteration count writes the documented section
+    // (its tables say how many pairs they cover); other runs go to target/.
+    let full =
+        which == "both" && opts.rhm.max_iterations == MatchOptions::default().rhm.max_iterations;
     let st = Settings { opts };
     let t0 = Instant::now();
     let root = crate::data::data_root();

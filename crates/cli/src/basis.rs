@@ -30,6 +30,10 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[("MESH", Some(a.mesh.as_path()))],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let t0 = Instant::now();
     let mesh = load_connected(&a.mesh, &a.mesh_flags)?
         .mesh()

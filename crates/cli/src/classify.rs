@@ -227,6 +227,10 @@ fn mean_max(v: impl Iterator<Item = f64> + Clone) -> serde_json::Value {
 }
 
 fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[("--labels", a.data.labels.as_deref())],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let t0 = Instant::now();
     let ds = a.data.dataset()?;
     let labels = ds.labels();

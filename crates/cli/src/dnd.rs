@@ -86,6 +86,17 @@ fn report(r: &DndResult, t_load: f64, t_basis: f64, t_total: f64) -> Value {
 }
 
 pub fn run_dnd(a: DndArgs) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", Some(a.tgt.as_path())),
+            ("--fmap", a.fmap.as_deref()),
+            ("--map", a.map.as_deref()),
+            ("--basis-src", a.bases.basis_src.as_deref()),
+            ("--basis-tgt", a.bases.basis_tgt.as_deref()),
+        ],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let t0 = Instant::now();
     let (src_l, tgt_l) = (
         load_connected(&a.src, &a.mesh_flags)?,
@@ -206,6 +217,16 @@ pub struct ConvertArgs {
 }
 
 pub fn run_convert(a: ConvertArgs) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", Some(a.tgt.as_path())),
+            ("--fmap", Some(a.fmap.as_path())),
+            ("--basis-src", a.bases.basis_src.as_deref()),
+            ("--basis-tgt", a.bases.basis_tgt.as_deref()),
+        ],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let t0 = Instant::now();
     let (src_l, tgt_l) = (
         load_connected(&a.src, &a.mesh_flags)?,

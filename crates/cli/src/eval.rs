@@ -181,6 +181,14 @@ pub struct RenderArgs {
 }
 
 pub fn run_render(a: RenderArgs) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", Some(a.tgt.as_path())),
+            ("--map", Some(a.map.as_path())),
+        ],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let (src_l, tgt_l) = (
         load_mesh(&a.src, &a.mesh_flags)?,
         load_mesh(&a.tgt, &a.mesh_flags)?,

@@ -51,6 +51,17 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", Some(a.tgt.as_path())),
+            ("--landmarks", a.landmarks.as_deref()),
+            ("--map", a.map.as_deref()),
+            ("--basis-src", a.bases.basis_src.as_deref()),
+            ("--basis-tgt", a.bases.basis_tgt.as_deref()),
+        ],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let t0 = Instant::now();
     let (src_l, tgt_l) = (
         load_connected(&a.src, &a.mesh_flags)?,

@@ -77,6 +77,14 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", a.tgt.as_deref()),
+            ("--samples", a.samples.as_deref()),
+        ],
+        &[("-o", Some(a.output.as_path()))],
+    )?;
     let t0 = Instant::now();
     if !(a.eta > 0.0 && a.eta <= 1.0) {
         return Err(format!("--eta must lie in (0, 1], got {}", a.eta).into());

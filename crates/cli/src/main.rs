@@ -61,7 +61,27 @@ enum Command {
     Render(eval::RenderArgs),
 }
 
+/// A closed standard output (`noniso info MESH | head -2`) ends the command quietly, as for
+/// any Unix filter: `print!` panics on EPIPE, so the hook turns exactly that panic into an
+/// exit with status 141 (128 + SIGPIPE) and leaves every other panic to the default hook.
+fn exit_quietly_on_closed_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    exit_quietly_on_closed_pipe();
     let cli = Cli::parse();
     let res = match cli.command {
         Command::Info(a) => info::run(a),

@@ -156,6 +156,21 @@ impl LateProgress {
 }
 
 pub fn run_match(a: Args) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", Some(a.tgt.as_path())),
+            ("--landmarks", a.landmarks.as_deref()),
+            ("--init", a.init.as_deref()),
+            ("--fmap", a.fmap.as_deref()),
+            ("--basis-src", a.bases.basis_src.as_deref()),
+            ("--basis-tgt", a.bases.basis_tgt.as_deref()),
+        ],
+        &[
+            ("-o", Some(a.output.as_path())),
+            ("--reverse-output", a.reverse_output.as_deref()),
+        ],
+    )?;
     let t0 = Instant::now();
     let stages = Stage::parse_chain(&a.method)?;
     let (src, tgt) = (

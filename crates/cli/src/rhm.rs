@@ -74,6 +74,23 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
+    crate::util::check_outputs(
+        &[
+            ("SRC", Some(a.src.as_path())),
+            ("TGT", Some(a.tgt.as_path())),
+            ("--landmarks", a.landmarks.as_deref()),
+            ("--map", a.map.as_deref()),
+            ("--reverse", a.reverse.as_deref()),
+            ("--fmap", a.fmap.as_deref()),
+            ("--fmap21", a.fmap21.as_deref()),
+            ("--basis-src", a.bases.basis_src.as_deref()),
+            ("--basis-tgt", a.bases.basis_tgt.as_deref()),
+        ],
+        &[
+            ("-o", Some(a.output.as_path())),
+            ("--reverse-out", Some(a.reverse_out.as_path())),
+        ],
+    )?;
     let t0 = Instant::now();
     if a.output == a.reverse_out {
         return Err("-o and --reverse-out name the same file".into());

@@ -29,3 +29,46 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     pb.set_prefix(what.to_string());
     pb
 }
+
+/// Refuses an output path that names one of the command's inputs, or another output (the
+/// same file reached through a symbolic link or another spelling counts): writing it would
+/// destroy the input without a word.
+pub fn check_outputs(
+    inputs: &[(&str, Option<&std::path::Path>)],
+    outputs: &[(&str, Option<&std::path::Path>)],
+) -> Result<(), CliError> {
+    let same = |a: &std::path::Path, b: &std::path::Path| match (
+        std::fs::canonicalize(a),
+        std::fs::canonicalize(b),
+    ) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    };
+    for (i, (oflag, o)) in outputs.iter().enumerate() {
+        let Some(o) = o else { continue };
+        if o.as_os_str() == "-" {
+            continue;
+        }
+        for (iflag, p) in inputs {
+            if let Some(p) = p
+                && same(o, p)
+            {
+                return Err(format!(
+                    "{oflag} {} is also the input {iflag}: refusing to overwrite an input (name another output file)",
+                    o.display()
+                )
+                .into());
+            }
+        }
+        for (oflag2, o2) in &outputs[i + 1..] {
+            if let Some(o2) = o2
+                && same(o, o2)
+            {
+                return Err(
+                    format!("{oflag} and {oflag2} name the same file {}", o.display()).into(),
+                );
+            }
+        }
+    }
+    Ok(())
+}

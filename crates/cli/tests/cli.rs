@@ -512,3 +512,56 @@ fn classify_with_geometry_images_trains_evaluates_and_refuses_a_torus() {
     assert!(err.contains("s7.off") && err.contains("genus-0"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    // `noniso info MESH | head -0`: the reader is gone before the command prints.
+    let mut child = bin()
+        .args(["info", "--json"])
+        .arg(fixture("torus.off"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(141)),
+        "exit {:?}: {err}",
+        out.status
+    );
+}
+
+#[test]
+fn an_output_naming_an_input_is_refused_and_the_input_kept() {
+    let mesh = tmp("in_place.off");
+    std::fs::copy(fixture("torus.off"), &mesh).unwrap();
+    let before = std::fs::read(&mesh).unwrap();
+    let out = bin()
+        .args(["basis", "-k", "5", "-o"])
+        .arg(&mesh)
+        .arg(&mesh)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("also the input MESH"), "{err}");
+    assert_eq!(std::fs::read(&mesh).unwrap(), before);
+    // The same file through a symbolic link counts too.
+    #[cfg(unix)]
+    {
+        let link = tmp("in_place_link.npz");
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(&mesh, &link).unwrap();
+        let out = bin()
+            .args(["basis", "-k", "5", "-o"])
+            .arg(&link)
+            .arg(&mesh)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        assert_eq!(std::fs::read(&mesh).unwrap(), before);
+    }
+}

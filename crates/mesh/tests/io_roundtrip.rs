@@ -197,3 +197,93 @@ fn failed_write_leaves_previous_file_intact() {
         .collect();
     assert!(leftovers.is_empty());
 }
+
+#[cfg(unix)]
+#[test]
+fn a_symlink_output_replaces_its_target_and_stays_a_link() {
+    let dir = tmp("links");
+    std::fs::create_dir_all(&dir).unwrap();
+    let real = dir.join("real.npy");
+    let link = dir.join("link.npy");
+    let _ = std::fs::remove_file(&link);
+    npy::write_npy(&real, &[1], &[1.0]).unwrap();
+    std::os::unix::fs::symlink("real.npy", &link).unwrap();
+    npy::write_npy(&link, &[2], &[2.0, 3.0]).unwrap();
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert_eq!(npy::read_npy(&real).unwrap().data, vec![2.0, 3.0]);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_fifo_output_is_written_in_place() {
+    let dir = tmp("fifo");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("pipe");
+    let _ = std::fs::remove_file(&fifo);
+    let ok = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "mkfifo failed");
+    let reader = {
+        let f = fifo.clone();
+        std::thread::spawn(move || std::fs::read(f).unwrap())
+    };
+    io::atomic_write(&fifo, b"hello").unwrap();
+    assert_eq!(reader.join().unwrap(), b"hello");
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+}
+
+#[cfg(unix)]
+#[test]
+fn a_character_device_output_is_written_in_place_not_replaced() {
+    use std::os::unix::fs::FileTypeExt;
+    // A null device made in a temporary folder (never a system path). mknod needs root;
+    // without it the check runs on the FIFO test above only.
+    let dir = tmp("dev");
+    std::fs::create_dir_all(&dir).unwrap();
+    let node = dir.join("null");
+    let _ = std::fs::remove_file(&node);
+    let made = std::process::Command::new("mknod")
+        .arg(&node)
+        .args(["c", "1", "3"])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !made {
+        eprintln!("mknod not permitted here; the character-device case is not exercised");
+        return;
+    }
+    io::atomic_write(&node, b"data").unwrap();
+    assert!(
+        std::fs::metadata(&node)
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+}
+
+#[test]
+fn a_directory_output_is_refused_and_stale_temps_are_cleaned() {
+    let dir = tmp("outdir");
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let e = io::atomic_write(&dir.join("sub"), b"x")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("directory"), "{e}");
+    // A leftover of a killed run (a PID that cannot be running) goes on the next write.
+    let stale = dir.join(".out.bin.4294967294.tmp");
+    std::fs::write(&stale, b"partial").unwrap();
+    io::atomic_write(&dir.join("out.bin"), b"full").unwrap();
+    if std::path::Path::new("/proc/self").exists() {
+        assert!(!stale.exists());
+    }
+    assert_eq!(std::fs::read(dir.join("out.bin")).unwrap(), b"full");
+}

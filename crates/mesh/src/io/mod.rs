@@ -10,7 +10,32 @@ use crate::error::{MeshError, Result};
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, flushed and
 /// renamed over the destination, so a failure never leaves a half-written file.
+///
+/// Only regular files (and new paths) get the temp-and-rename:
+/// - `-` writes to standard output;
+/// - a symbolic link is followed, and the file it points at is replaced atomically (the link
+///   stays a link);
+/// - a FIFO or a character device (`/dev/stdout`, `/dev/null`, a pipe) is written in place;
+/// - a directory, block device or socket is refused with an error naming it.
+///
+/// Temporary files `.NAME.PID.tmp` left beside `path` by killed runs (PID no longer running,
+/// checked through `/proc` where it exists) are removed on the next write to `path`; elsewhere
+/// they may be deleted by hand.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
+    if path.as_os_str() == "-" {
+        let mut out = std::io::stdout().lock();
+        return out
+            .write_all(bytes)
+            .and_then(|()| out.flush())
+            .map_err(|e| MeshError::io(path, e));
+    }
+    let resolved = resolve_link(path)?;
+    let path = resolved.as_path();
+    if let Ok(m) = std::fs::metadata(path)
+        && !m.is_file()
+    {
+        return write_special(path, &m, bytes);
+    }
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -18,11 +43,9 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
     let name = path
         .file_name()
         .ok_or_else(|| MeshError::io(path, std::io::Error::other("not a file path")))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let name = name.to_string_lossy();
+    remove_stale_temps(dir, &name);
+    let tmp = dir.join(format!(".{}.{}.tmp", name, std::process::id()));
     let res = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -34,6 +57,89 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
         return Err(MeshError::io(path, e));
     }
     Ok(())
+}
+
+/// The file a (chain of) symbolic link(s) finally names, or `path` itself. A dangling link
+/// resolves to the path it points at, which is then created.
+fn resolve_link(path: &Path) -> Result<std::path::PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let t = std::fs::read_link(&p).map_err(|e| MeshError::io(&p, e))?;
+                p = if t.is_absolute() {
+                    t
+                } else {
+                    p.parent().unwrap_or(Path::new(".")).join(t)
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(MeshError::io(
+        path,
+        std::io::Error::other("too many levels of symbolic links"),
+    ))
+}
+
+/// Writes to an existing path that is not a regular file: in place for FIFOs and character
+/// devices, refused otherwise.
+fn write_special(path: &Path, m: &std::fs::Metadata, bytes: &[u8]) -> Result<()> {
+    let refuse = |what: &str| {
+        Err(MeshError::io(
+            path,
+            std::io::Error::other(format!(
+                "is a {what}; name a regular file (or `-` for standard output)"
+            )),
+        ))
+    };
+    if m.is_dir() {
+        return refuse("directory");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = m.file_type();
+        if t.is_block_device() {
+            return refuse("block device");
+        }
+        if t.is_socket() {
+            return refuse("socket");
+        }
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| MeshError::io(path, e))?;
+    f.write_all(bytes)
+        .and_then(|()| f.flush())
+        .map_err(|e| MeshError::io(path, e))
+}
+
+/// Removes `.NAME.PID.tmp` files in `dir` whose process is gone (only where `/proc` exists).
+fn remove_stale_temps(dir: &Path, name: &str) {
+    let proc = Path::new("/proc/self");
+    if !proc.exists() {
+        return;
+    }
+    let prefix = format!(".{name}.");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let f = e.file_name();
+        let f = f.to_string_lossy();
+        let Some(pid) = f
+            .strip_prefix(&prefix)
+            .and_then(|r| r.strip_suffix(".tmp"))
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }
 
 pub mod gltf;
