@@ -129,9 +129,10 @@ pub fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
             }
             println!(" over {} rows ({} unmatched)", g.n_rows, g.n_unmatched);
         }
+        let c = &report.conformal_distortion;
         println!(
-            "  conformal distortion: mean {:.4}, median {:.4}",
-            report.conformal_distortion.mean, report.conformal_distortion.median
+            "  conformal distortion: mean {:.4}, median {:.4} over the finite triangles; {} infinite (degenerate images), {} undefined; median over all {:.4}",
+            c.mean, c.median_finite, c.n_infinite, c.n_undefined, c.median
         );
         println!("  area distortion: mean {:.4}", report.area_distortion.mean);
         println!(
@@ -164,8 +165,8 @@ pub struct RenderArgs {
     /// Output PNG (target | source side by side).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Width and height of each half, pixels.
-    #[arg(long, default_value_t = 600)]
+    /// Width and height of each half, pixels (16 to 8192).
+    #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u32).range(16..=8192))]
     pub size: u32,
     /// Treat +z as up (TOSCA, FAUST) instead of +y.
     #[arg(long)]
@@ -189,6 +190,14 @@ pub fn run_render(a: RenderArgs) -> Result<ExitCode, CliError> {
         ],
         &[("-o", Some(a.output.as_path()))],
     )?;
+    if !a.yaw.is_finite() {
+        return Err(format!("--yaw {} must be a finite angle in degrees", a.yaw).into());
+    }
+    if let Some(c) = a.checker
+        && !(c.is_finite() && c > 0.0)
+    {
+        return Err(format!("--checker {c} must be a positive number of squares").into());
+    }
     let (src_l, tgt_l) = (
         load_mesh(&a.src, &a.mesh_flags)?,
         load_mesh(&a.tgt, &a.mesh_flags)?,

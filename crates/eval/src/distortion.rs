@@ -44,6 +44,8 @@ pub struct DistortionStats {
     pub mean: f64,
     /// Median (non-finite values sorted last).
     pub median: f64,
+    /// Median over the elements with a finite value (the set `mean` is taken over).
+    pub median_finite: f64,
     /// Cumulative curve (non-finite values never below a threshold).
     pub curve: Curve,
     /// Elements with an infinite value (degenerate image triangles).
@@ -61,6 +63,13 @@ impl DistortionStats {
         Self {
             mean: finite_mean(&values),
             median: median(&values),
+            median_finite: median(
+                &values
+                    .iter()
+                    .copied()
+                    .filter(|v| v.is_finite())
+                    .collect::<Vec<_>>(),
+            ),
             curve: Curve::cumulative(&values, thresholds),
             n_infinite: values.iter().filter(|v| v.is_infinite()).count(),
             n_undefined: values.iter().filter(|v| v.is_nan()).count(),

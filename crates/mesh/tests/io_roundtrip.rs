@@ -287,3 +287,103 @@ fn a_directory_output_is_refused_and_stale_temps_are_cleaned() {
     }
     assert_eq!(std::fs::read(dir.join("out.bin")).unwrap(), b"full");
 }
+
+#[test]
+fn a_concave_polygon_is_triangulated_inside_itself() {
+    // The arrow-head quad (0,0) (2,0) (0.5,0.5) (0,2) has area 1; a fan from its first corner
+    // (vertex 3) covers 3.
+    let p = tmp("concave.off");
+    std::fs::write(
+        &p,
+        "OFF\n4 1 0\n0 0 0\n2 0 0\n0.5 0.5 0\n0 2 0\n4 3 0 1 2\n",
+    )
+    .unwrap();
+    let m = io::read_mesh(&p).unwrap();
+    assert_eq!(m.n_faces(), 2);
+    assert!((m.total_area() - 1.0).abs() < 1e-12, "{}", m.total_area());
+    // The same polygon as an OBJ face and a PLY face.
+    let o = tmp("concave.obj");
+    std::fs::write(&o, "v 0 0 0\nv 2 0 0\nv 0.5 0.5 0\nv 0 2 0\nf 4 1 2 3\n").unwrap();
+    assert!((io::read_mesh(&o).unwrap().total_area() - 1.0).abs() < 1e-12);
+    let y = tmp("concave.ply");
+    std::fs::write(
+        &y,
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n2 0 0\n0.5 0.5 0\n0 2 0\n4 3 0 1 2\n",
+    )
+    .unwrap();
+    assert!((io::read_mesh(&y).unwrap().total_area() - 1.0).abs() < 1e-12);
+    // A convex pentagon keeps its fan (same faces as before).
+    let c = tmp("pentagon.off");
+    std::fs::write(
+        &c,
+        "OFF\n5 1 0\n1 0 0\n0.309 0.951 0\n-0.809 0.588 0\n-0.809 -0.588 0\n0.309 -0.951 0\n5 0 1 2 3 4\n",
+    )
+    .unwrap();
+    assert_eq!(
+        io::read_mesh(&c).unwrap().faces(),
+        &[[0, 1, 2], [0, 2, 3], [0, 3, 4]]
+    );
+}
+
+#[test]
+fn map_files_two_columns_refused_mtx_read_back_v2_named() {
+    use noniso_mesh::io::maps;
+    use noniso_mesh::{PointwiseMap, PreciseMap, SurfacePoint};
+    let m = fixtures::icosphere(1);
+    let n = m.n_vertices();
+    // `i p[i]` per line: refused, naming the line and the fix.
+    let two = tmp("two_col.map");
+    let text: String = (0..n).map(|i| format!("{i} {}\n", (i * 7) % n)).collect();
+    std::fs::write(&two, text).unwrap();
+    let e = maps::read_map(&two, &m, &m, false).unwrap_err().to_string();
+    assert!(e.contains("line 1") && e.contains("2 columns"), "{e}");
+    // A precise map written as Matrix Market reads back as the same points.
+    let pm = PreciseMap {
+        points: (0..n)
+            .map(|i| {
+                let f = (i * 3) % m.n_faces();
+                SurfacePoint::new(f as u32, [0.2, 0.3, 0.5])
+            })
+            .collect(),
+    };
+    let mtx = tmp("p12.mtx");
+    maps::write_precise_map_mtx(&mtx, &pm, &m).unwrap();
+    let PointwiseMap::Precise(back) = maps::read_map(&mtx, &m, &m, false).unwrap() else {
+        panic!("an .mtx reads as a precise map");
+    };
+    for (a, b) in pm.images(&m).iter().zip(back.images(&m)) {
+        for d in 0..3 {
+            assert!((a[d] - b[d]).abs() < 1e-12);
+        }
+    }
+    // A future header version is named, not read as a vertex map.
+    let v2 = tmp("v2.precise");
+    std::fs::write(
+        &v2,
+        "# noniso precise-map v2 source_vertices=42\n0 0.2 0.3 0.5\n",
+    )
+    .unwrap();
+    let e = maps::read_map(&v2, &m, &m, false).unwrap_err().to_string();
+    assert!(e.contains("unsupported precise-map header"), "{e}");
+}
+
+#[test]
+fn an_npy_shape_that_overflows_is_an_error() {
+    let p = tmp("overflow.npy");
+    let header = "{'descr': '<f8', 'fortran_order': False, 'shape': (4294967296, 536870912), }";
+    let mut h = header.to_string();
+    while (10 + h.len() + 1) % 64 != 0 {
+        h.push(' ');
+    }
+    h.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(h.as_bytes());
+    bytes.extend_from_slice(&[0u8; 64]);
+    std::fs::write(&p, bytes).unwrap();
+    let e = npy::read_npy(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("needs more than") || e.contains("more elements"),
+        "{e}"
+    );
+}

@@ -103,12 +103,34 @@ fn check_len(what: &'static str, got: usize, expected: usize) -> Result<()> {
     Ok(())
 }
 
+/// Largest image side (pixels) and supersampled pixel count a render may allocate.
+pub const MAX_SIDE: u32 = 16_384;
+const MAX_SUPERSAMPLED_PIXELS: u64 = 1 << 28;
+
+fn check_size(width: u32, height: u32, supersample: u32) -> Result<()> {
+    let px = u64::from(width) * u64::from(height) * u64::from(supersample).pow(2);
+    if width == 0
+        || height == 0
+        || supersample == 0
+        || width > MAX_SIDE
+        || height > MAX_SIDE
+        || px > MAX_SUPERSAMPLED_PIXELS
+    {
+        return Err(VizError::Options(format!(
+            "image size {width}x{height} with supersample {supersample}: each side must be 1..={MAX_SIDE} and width × height × supersample² at most {MAX_SUPERSAMPLED_PIXELS}"
+        )));
+    }
+    Ok(())
+}
+
 /// Renders `mesh` with a camera fitted to its bounding box (see [`Camera::fit`]).
 pub fn render(mesh: &TriMesh, shading: &Shading<'_>, opts: &RenderOptions) -> Result<Image> {
-    if opts.width == 0 || opts.height == 0 || opts.supersample == 0 {
+    check_size(opts.width, opts.height, opts.supersample)?;
+    if let View::Custom { yaw, pitch } = opts.view
+        && !(yaw.is_finite() && pitch.is_finite())
+    {
         return Err(VizError::Options(format!(
-            "image size {}x{} and supersample {} must be positive",
-            opts.width, opts.height, opts.supersample
+            "view angles must be finite (yaw {yaw}, pitch {pitch})"
         )));
     }
     let cam = Camera::fit_in_frame(
@@ -135,6 +157,7 @@ pub fn render_with_camera(
         Shading::VertexColors(c) => check_len("vertex colours", c.len(), n)?,
         Shading::Texture { uv, .. } => check_len("texture coordinates", uv.len(), n)?,
     }
+    check_size(cam.width, cam.height, opts.supersample)?;
     let ss = opts.supersample.max(1);
     let cam = cam.scaled(ss);
     let (w, h) = (cam.width as usize, cam.height as usize);

@@ -41,10 +41,18 @@ pub fn read_vertex_map(
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
+        let t = t.split('#').next().unwrap_or("").trim();
+        let cols = t.split_whitespace().count();
+        if cols > 1 {
+            return Err(MeshError::parse(
+                p,
+                format!(
+                    "line {}: {t:?} has {cols} columns, but a vertex map has one target index per line (row i is source vertex i); for an `i target` table keep only its second column",
+                    ln + 1
+                ),
+            ));
+        }
         let v: f64 = t
-            .split_whitespace()
-            .next()
-            .unwrap_or("")
             .parse()
             .map_err(|_| MeshError::parse(p, format!("line {}: bad vertex index {t:?}", ln + 1)))?;
         if !v.is_finite() || v.fract() != 0.0 {
@@ -123,7 +131,7 @@ fn parse_precise(text: &str, p: &Path) -> Result<PreciseMap> {
         .ok_or_else(|| MeshError::parse(p, "empty file"))?;
     let n = header_field(head, "source_vertices")
         .ok_or_else(|| MeshError::parse(p, "line 1: precise-map header lacks source_vertices=N"))?;
-    let mut points = Vec::with_capacity(n);
+    let mut points = Vec::with_capacity(n.min(text.len() / 8));
     for (ln, line) in lines {
         let t = line.trim();
         if t.is_empty() || t.starts_with('#') {
@@ -186,6 +194,18 @@ pub fn read_map(
         let m = parse_precise(&text, p)?;
         m.validate(source, target).map_err(wrap)?;
         Ok(PointwiseMap::Precise(m))
+    } else if text.starts_with("%%MatrixMarket") {
+        let m = parse_precise_mtx(&text, p, source, target)?;
+        m.validate(source, target).map_err(wrap)?;
+        Ok(PointwiseMap::Precise(m))
+    } else if text.starts_with("# noniso precise-map") {
+        Err(MeshError::parse(
+            p,
+            format!(
+                "line 1: unsupported precise-map header {:?} (expected `{PRECISE_HEADER}`)",
+                text.lines().next().unwrap_or("")
+            ),
+        ))
     } else {
         let m = read_vertex_map(
             p,
@@ -194,6 +214,100 @@ pub fn read_map(
         )?;
         Ok(PointwiseMap::Vertex(m))
     }
+}
+
+/// Reads the Matrix Market form of P12 that [`write_precise_map_mtx`] writes: per source row
+/// at most three entries, the barycentric weights on target vertices that share a face.
+fn parse_precise_mtx(
+    text: &str,
+    p: &Path,
+    source: &TriMesh,
+    target: &TriMesh,
+) -> Result<PreciseMap> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('%') && !l.trim().is_empty());
+    let bad = |ln: usize, m: String| MeshError::parse(p, format!("line {}: {m}", ln + 1));
+    let (hl, head) = lines
+        .next()
+        .ok_or_else(|| MeshError::parse(p, "Matrix Market file without a size line"))?;
+    let dims: Vec<usize> = head
+        .split_whitespace()
+        .map(|t| {
+            t.parse()
+                .map_err(|_| bad(hl, format!("bad size line {head:?}")))
+        })
+        .collect::<Result<_>>()?;
+    let [rows, cols, _nnz] = dims[..] else {
+        return Err(bad(
+            hl,
+            format!("size line {head:?} is not `rows cols entries`"),
+        ));
+    };
+    if rows != source.n_vertices() || cols != target.n_vertices() {
+        return Err(bad(
+            hl,
+            format!(
+                "P12 is {rows} x {cols} but the meshes have {} and {} vertices",
+                source.n_vertices(),
+                target.n_vertices()
+            ),
+        ));
+    }
+    let mut entries: Vec<Vec<(u32, f64)>> = vec![Vec::new(); rows];
+    for (ln, line) in lines {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        let (Some(r), Some(c), Some(v)) = (
+            t.first().and_then(|x| x.parse::<usize>().ok()),
+            t.get(1).and_then(|x| x.parse::<usize>().ok()),
+            t.get(2).and_then(|x| x.parse::<f64>().ok()),
+        ) else {
+            return Err(bad(
+                ln,
+                format!("bad entry {line:?} (expected `row col value`)"),
+            ));
+        };
+        if r == 0 || r > rows || c == 0 || c > cols {
+            return Err(bad(
+                ln,
+                format!("entry ({r}, {c}) outside the {rows} x {cols} matrix"),
+            ));
+        }
+        entries[r - 1].push(((c - 1) as u32, v));
+    }
+    let vf = target.vertex_faces();
+    let faces = target.faces();
+    let points = entries
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let first = e
+                .first()
+                .ok_or_else(|| MeshError::parse(p, format!("row {} of P12 has no entry", i + 1)))?;
+            let face = vf
+                .of(first.0 as usize)
+                .iter()
+                .copied()
+                .find(|&f| e.iter().all(|(c, _)| faces[f as usize].contains(c)))
+                .ok_or_else(|| {
+                    MeshError::parse(
+                        p,
+                        format!("row {} of P12: its target vertices share no face", i + 1),
+                    )
+                })?;
+            let mut bary = [0.0; 3];
+            for &(c, v) in e {
+                let k = faces[face as usize]
+                    .iter()
+                    .position(|&x| x == c)
+                    .expect("checked above");
+                bary[k] += v;
+            }
+            Ok(SurfacePoint::new(face, bary))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(PreciseMap { points })
 }
 
 /// Writes P12 as a Matrix Market coordinate file (1-based, real general), atomically.

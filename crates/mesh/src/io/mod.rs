@@ -142,6 +142,140 @@ fn remove_stale_temps(dir: &Path, name: &str) {
     }
 }
 
+/// Triangulates the polygon `idx` (vertex indices into `vertices`) into `faces`: a triangle
+/// as is; a convex polygon as a fan from its first corner; a concave simple polygon by ear
+/// clipping in the plane of its Newell normal. A self-intersecting polygon is refused. Polygons
+/// whose corners are not all known yet (indices out of range) or that have no area are
+/// fan-triangulated and left to validation, which names the problem.
+pub(crate) fn triangulate(
+    vertices: &[[f64; 3]],
+    idx: &[i64],
+    faces: &mut Vec<[i64; 3]>,
+) -> std::result::Result<(), String> {
+    let k = idx.len();
+    let fan = |faces: &mut Vec<[i64; 3]>| {
+        for c in 1..k - 1 {
+            faces.push([idx[0], idx[c], idx[c + 1]]);
+        }
+    };
+    if k <= 3 {
+        fan(faces);
+        return Ok(());
+    }
+    let Some(p) = idx
+        .iter()
+        .map(|&i| {
+            usize::try_from(i)
+                .ok()
+                .and_then(|i| vertices.get(i).copied())
+        })
+        .collect::<Option<Vec<[f64; 3]>>>()
+    else {
+        fan(faces);
+        return Ok(());
+    };
+    let mut n = [0.0; 3];
+    for i in 0..k {
+        let (a, b) = (p[i], p[(i + 1) % k]);
+        n[0] += (a[1] - b[1]) * (a[2] + b[2]);
+        n[1] += (a[2] - b[2]) * (a[0] + b[0]);
+        n[2] += (a[0] - b[0]) * (a[1] + b[1]);
+    }
+    // A self-intersecting polygon (a bow-tie) can have a zero Newell normal: take the plane
+    // of its largest corner triangle instead, so the simplicity test below still runs.
+    let len = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let scale: f64 = (1..k)
+        .map(|i| len(crate::geometry::sub(p[i], p[0])))
+        .fold(0.0, f64::max);
+    if len(n) <= 1e-12 * scale * scale {
+        for i in 1..k {
+            for j in i + 1..k {
+                let c = crate::geometry::cross(
+                    crate::geometry::sub(p[i], p[0]),
+                    crate::geometry::sub(p[j], p[0]),
+                );
+                if len(c) > len(n) {
+                    n = c;
+                }
+            }
+        }
+    }
+    let ax = (0..3)
+        .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+        .expect("3 axes");
+    if !(n[ax].abs() > 0.0) || !n[ax].is_finite() {
+        fan(faces);
+        return Ok(());
+    }
+    // 2-D coordinates in which the polygon runs counter-clockwise.
+    let (u, v) = ((ax + 1) % 3, (ax + 2) % 3);
+    let sign = n[ax].signum();
+    let q: Vec<[f64; 2]> = p.iter().map(|x| [x[u], sign * x[v]]).collect();
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    // Simple: no two non-adjacent edges meet.
+    let seg_hit = |a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]| {
+        let (d1, d2) = (cross(a, b, c), cross(a, b, d));
+        let (d3, d4) = (cross(c, d, a), cross(c, d, b));
+        let on = |o: [f64; 2], x: [f64; 2], y: [f64; 2], dd: f64| {
+            dd == 0.0
+                && o[0].min(x[0]) <= y[0]
+                && y[0] <= o[0].max(x[0])
+                && o[1].min(x[1]) <= y[1]
+                && y[1] <= o[1].max(x[1])
+        };
+        ((d1 > 0.0) != (d2 > 0.0) && (d3 > 0.0) != (d4 > 0.0) && d1 != 0.0 && d2 != 0.0)
+            || on(a, b, c, d1)
+            || on(a, b, d, d2)
+            || on(c, d, a, d3)
+            || on(c, d, b, d4)
+    };
+    for i in 0..k {
+        for j in i + 2..k {
+            if i == 0 && j == k - 1 {
+                continue;
+            }
+            if seg_hit(q[i], q[(i + 1) % k], q[j], q[(j + 1) % k]) {
+                return Err(format!(
+                    "polygon of {k} vertices is not simple (edges {i} and {j} cross); split it into triangles"
+                ));
+            }
+        }
+    }
+    if (0..k).all(|i| cross(q[i], q[(i + 1) % k], q[(i + 2) % k]) >= 0.0) {
+        fan(faces);
+        return Ok(());
+    }
+    // Ear clipping.
+    let mut rest: Vec<usize> = (0..k).collect();
+    while rest.len() > 3 {
+        let m = rest.len();
+        let ear = (0..m).find(|&e| {
+            let (a, b, c) = (rest[(e + m - 1) % m], rest[e], rest[(e + 1) % m]);
+            cross(q[a], q[b], q[c]) > 0.0
+                && rest.iter().all(|&x| {
+                    x == a
+                        || x == b
+                        || x == c
+                        || !(cross(q[a], q[b], q[x]) >= 0.0
+                            && cross(q[b], q[c], q[x]) >= 0.0
+                            && cross(q[c], q[a], q[x]) >= 0.0)
+                })
+        });
+        let Some(e) = ear else {
+            return Err(format!(
+                "polygon of {k} vertices could not be triangulated (no ear left); split it into triangles"
+            ));
+        };
+        let (a, b, c) = (rest[(e + m - 1) % m], rest[e], rest[(e + 1) % m]);
+        faces.push([idx[a], idx[b], idx[c]]);
+        rest.remove(e);
+    }
+    faces.push([idx[rest[0]], idx[rest[1]], idx[rest[2]]]);
+    Ok(())
+}
+
 pub mod gltf;
 pub mod loaded;
 pub mod maps;

@@ -105,7 +105,14 @@ pub fn decode_npy(bytes: &[u8], what: &Path) -> Result<NpyArray> {
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<usize>().map_err(|_| err("bad shape")))
         .collect::<Result<_>>()?;
-    let count: usize = shape.iter().product();
+    let count = shape
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| {
+            err(&format!(
+                "shape {shape:?} has more elements than memory can address"
+            ))
+        })?;
     let body = &bytes[hstart + hlen..];
     let (size, conv): (usize, fn(&[u8]) -> f64) = match descr {
         "<f8" | "=f8" | "f8" => (8, |b| f64::from_le_bytes(b.try_into().unwrap())),
@@ -120,10 +127,11 @@ pub fn decode_npy(bytes: &[u8], what: &Path) -> Result<NpyArray> {
             )));
         }
     };
-    if body.len() < count * size {
+    let need = count.checked_mul(size);
+    if need.is_none_or(|n| body.len() < n) {
         return Err(err(&format!(
             "truncated data: shape {shape:?} needs {} bytes, file has {}",
-            count * size,
+            need.map_or_else(|| format!("more than {}", usize::MAX), |n| n.to_string()),
             body.len()
         )));
     }

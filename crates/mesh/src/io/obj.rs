@@ -52,9 +52,7 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<RawMesh> {
                         format!("face has {} vertices (at least 3 needed)", idx.len()),
                     ));
                 }
-                for c in 1..idx.len() - 1 {
-                    faces.push([idx[0], idx[c], idx[c + 1]]);
-                }
+                super::triangulate(&vertices, &idx, &mut faces).map_err(|m| err(ln, m))?;
             }
             _ => {}
         }

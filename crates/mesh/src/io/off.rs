@@ -34,8 +34,10 @@ pub fn parse_off(text: &str, path: &Path) -> Result<RawMesh> {
     let nv = count("vertex")?;
     let nf = count("face")?;
     let _ne = count("edge")?;
-    let mut vertices = Vec::with_capacity(nv);
-    let mut faces = Vec::with_capacity(nf);
+    // Reserve no more than the file can hold (a vertex line takes at least 6 bytes, a face
+    // line at least 8): a header declaring 10^12 elements must not allocate for them.
+    let mut vertices = Vec::with_capacity(nv.min(text.len() / 6));
+    let mut faces = Vec::with_capacity(nf.min(text.len() / 8));
     // Vertex lines: read the line's first 3 numbers, ignore the rest (colours, normals).
     for i in 0..nv {
         let Some((first, l)) = tokens.next() else {
@@ -67,7 +69,7 @@ pub fn parse_off(text: &str, path: &Path) -> Result<RawMesh> {
             .map_err(|_| err(l, format!("face {f}: bad vertex count {first:?}")))?;
         let rest = tokens.rest_of_line();
         let mut it = rest.split_whitespace();
-        let mut idx = Vec::with_capacity(k);
+        let mut idx = Vec::with_capacity(k.min(rest.len() / 2 + 1));
         for c in 0..k {
             let t = it
                 .next()
@@ -83,9 +85,8 @@ pub fn parse_off(text: &str, path: &Path) -> Result<RawMesh> {
                 format!("face {f} has {k} vertices (at least 3 needed)"),
             ));
         }
-        for c in 1..k - 1 {
-            faces.push([idx[0], idx[c], idx[c + 1]]);
-        }
+        super::triangulate(&vertices, &idx, &mut faces)
+            .map_err(|m| err(l, format!("face {f}: {m}")))?;
     }
     Ok(RawMesh { vertices, faces })
 }

@@ -180,12 +180,28 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
         let is_strip = el.name == "tristrips";
         if is_vertex {
             have_vertex = true;
-            vertices.reserve(el.count);
-            let found = xyz.iter().flatten().count();
-            if found != 3 {
-                return Err(err(
-                    "vertex element lacks one of the x, y, z properties".into()
-                ));
+            // At most what the data can hold (every property takes at least one byte, or two
+            // characters in ascii): a header declaring 10^12 vertices must not allocate them.
+            vertices.reserve(el.count.min(bytes.len() / 3));
+            for (d, name) in ["x", "y", "z"].iter().enumerate() {
+                let n = xyz.iter().filter(|&&a| a == Some(d)).count();
+                if n != 1 {
+                    return Err(err(if n == 0 {
+                        format!("vertex element lacks the {name} property")
+                    } else {
+                        format!("vertex element declares {name} {n} times")
+                    }));
+                }
+            }
+            if let Some(pr) = el
+                .props
+                .iter()
+                .find(|pr| pr.list.is_some() && matches!(pr.name.as_str(), "x" | "y" | "z"))
+            {
+                return Err(err(format!(
+                    "vertex property {} is a list; x, y and z must be scalar properties",
+                    pr.name
+                )));
             }
         }
         for i in 0..el.count {
@@ -215,9 +231,9 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                                 list.len()
                             )));
                         }
-                        for c in 1..list.len() - 1 {
-                            faces.push([list[0] as i64, list[c] as i64, list[c + 1] as i64]);
-                        }
+                        let idx: Vec<i64> = list.iter().map(|&x| x as i64).collect();
+                        super::triangulate(&vertices, &idx, &mut faces)
+                            .map_err(|m| err(format!("face {i}: {m}")))?;
                     } else if is_strip && is_index {
                         strips_to_faces(&list, &mut faces);
                     }
