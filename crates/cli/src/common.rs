@@ -108,6 +108,16 @@ pub fn load_shape(
     side: Side,
 ) -> Result<(Arc<Shape>, f64), CliError> {
     let t = Instant::now();
+    if k == 0 {
+        return Err(format!(
+            "a {} basis of 0 functions was requested: the basis size (--k1, --k2 or --k) must be at least 1",
+            match side {
+                Side::Source => "source",
+                Side::Target => "target",
+            }
+        )
+        .into());
+    }
     let shape = match path {
         Some(p) => {
             let b = LaplaceBasis::load_npz(p)?;

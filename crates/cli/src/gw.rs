@@ -92,6 +92,20 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     if !(a.tol >= 0.0 && a.tol.is_finite()) {
         return Err(format!("--tol must be finite and >= 0, got {}", a.tol).into());
     }
+    if !(a.alpha >= 1e-8 && a.alpha.is_finite()) {
+        return Err(format!(
+            "--alpha must be finite and at least 1e-8, got {}: below that the entropic problem underflows and Sinkhorn cannot converge (§5.2.1 uses 0.005; log-domain Sinkhorn was measured to converge down to 2e-4)",
+            a.alpha
+        )
+        .into());
+    }
+    if a.grid.is_some_and(|g| g < 2) {
+        return Err(format!(
+            "--grid {} is too small: the grid needs at least 2 × 2 points (§5.2.2 uses 32)",
+            a.grid.unwrap_or(0)
+        )
+        .into());
+    }
     let mut so = SamplingOptions::default();
     so.n = a.points;
     let src = crate::common::load_connected(&a.src, &a.mesh_flags)?
@@ -149,6 +163,19 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     })?;
     pb.finish_and_clear();
     let t_gw = t.elapsed().as_secs_f64();
+    if !r.gw_loss.is_finite() || r.gamma.col_iter().any(|c| c.iter().any(|x| !x.is_finite())) {
+        return Err(format!(
+            "entropic GW gave a non-finite plan (objective {}) at --alpha {}: the entropic kernel underflowed; raise --alpha (§5.2.1 uses 0.005)",
+            r.gw_loss, a.alpha
+        )
+        .into());
+    }
+    if !r.info.all_projections_converged {
+        eprintln!(
+            "noniso gw: warning: not every Sinkhorn projection reached its marginal tolerance (alpha {}); the plan's marginals are approximate. Raise --alpha or the iteration budget.",
+            a.alpha
+        );
+    }
     let plan = if a.coupling {
         r.coupling(&mu0, &s.mu)
     } else {

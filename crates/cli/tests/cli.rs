@@ -565,3 +565,98 @@ fn an_output_naming_an_input_is_refused_and_the_input_kept() {
         assert_eq!(std::fs::read(&mesh).unwrap(), before);
     }
 }
+
+#[test]
+fn options_that_would_write_unusable_outputs_are_refused() {
+    let f = |n: &str| fixture(n);
+    let out_path = tmp("never_written.npy");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = bin().args(args).output().unwrap();
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    // gw: a 0 × 0 grid and an underflowing α.
+    let (ok, err) = run(&[
+        &os("gw"),
+        f("ellipsoid.off").as_os_str(),
+        &os("--grid"),
+        &os("0"),
+        &os("-o"),
+        out_path.as_os_str(),
+    ]);
+    assert!(!ok && err.contains("--grid 0"), "{err}");
+    let (ok, err) = run(&[
+        &os("gw"),
+        f("ellipsoid.off").as_os_str(),
+        &os("--grid"),
+        &os("8"),
+        &os("--alpha"),
+        &os("1e-300"),
+        &os("-o"),
+        out_path.as_os_str(),
+    ]);
+    assert!(!ok && err.contains("--alpha"), "{err}");
+    // render: a NaN yaw and an image too large to allocate.
+    for extra in [["--yaw", "nan"], ["--size", "70000"]] {
+        let (ok, err) = run(&[
+            &os("render"),
+            f("sphere_bulge_source.off").as_os_str(),
+            f("sphere_bulge_target.off").as_os_str(),
+            &os("--map"),
+            f("sphere_bulge_gt.vmap").as_os_str(),
+            &os(extra[0]),
+            &os(extra[1]),
+            &os("-o"),
+            tmp("never.png").as_os_str(),
+        ]);
+        assert!(!ok && err.contains(extra[0]), "{extra:?}: {err}");
+    }
+    // fmap: a basis with a negative vertex area, and a basis size of 0.
+    let basis = tmp("neg_mass.npz");
+    let m = noniso_mesh::io::read_mesh(f("sphere_bulge_source.off")).unwrap();
+    let n = m.n_vertices();
+    let evecs: Vec<f64> = (0..n * 3).map(|i| (i as f64).sin()).collect();
+    let mut mass = vec![1.0 / n as f64; n];
+    mass[7] = -0.5;
+    noniso_mesh::io::npy::write_npz(
+        &basis,
+        &[
+            ("evals", &[3], &[0.0, 1.0, 2.0]),
+            ("evecs", &[n, 3], &evecs),
+            ("mass", &[n], &mass),
+        ],
+    )
+    .unwrap();
+    let (ok, err) = run(&[
+        &os("fmap"),
+        f("sphere_bulge_source.off").as_os_str(),
+        f("sphere_bulge_target.off").as_os_str(),
+        &os("--map"),
+        f("sphere_bulge_gt.vmap").as_os_str(),
+        &os("--k1"),
+        &os("3"),
+        &os("--k2"),
+        &os("3"),
+        &os("--basis-src"),
+        basis.as_os_str(),
+        &os("-o"),
+        out_path.as_os_str(),
+    ]);
+    assert!(!ok && err.contains("'mass' entry 7"), "{err}");
+    let (ok, err) = run(&[
+        &os("fmap"),
+        f("sphere_bulge_source.off").as_os_str(),
+        f("sphere_bulge_target.off").as_os_str(),
+        &os("--map"),
+        f("sphere_bulge_gt.vmap").as_os_str(),
+        &os("--k1"),
+        &os("0"),
+        &os("-o"),
+        out_path.as_os_str(),
+    ]);
+    assert!(!ok && err.contains("at least 1"), "{err}");
+    assert!(!out_path.exists());
+}

@@ -166,6 +166,23 @@ impl LaplaceBasis {
                 mass.shape
             )));
         }
+        if let Some(i) = mass.data.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
+            return Err(bad(format!(
+                "'mass' entry {i} is {} (vertex areas must be positive and finite)",
+                mass.data[i]
+            )));
+        }
+        for (name, a) in [("evals", evals), ("evecs", evecs)] {
+            if let Some(i) = a.data.iter().position(|x| !x.is_finite()) {
+                return Err(bad(format!(
+                    "'{name}' entry {i} is {} (not finite)",
+                    a.data[i]
+                )));
+            }
+        }
+        if k == 0 {
+            return Err(bad("the basis has no eigenpairs (k = 0)".into()));
+        }
         let data = &evecs.data;
         Ok(Self {
             evals: evals.data.clone(),
