@@ -332,7 +332,7 @@ fn heads_section(root: &std::path::Path) -> R<String> {
     )
     .map_err(s)?;
     let mut md = format!(
-        "### heads: Max Planck ({} vertices) → David ({} vertices), 7 landmarks\n\nNo dense ground truth; the landmark error is at the 7 input landmarks (which RHM does not keep).\n\n| map | error at the landmarks | conformal_distortion.median | reversibility.mean | seconds | render (David | Max Planck) |\n|---|---:|---:|---:|---:|---|\n",
+        "### heads: Max Planck ({} vertices) → David ({} vertices), 7 landmarks\n\nNo dense ground truth; the landmark error is at the 7 input landmarks (which RHM does not keep).\n\n| map | error at the landmarks | conformal_distortion.median | reversibility.mean | seconds | render (David, then Max Planck) |\n|---|---:|---:|---:|---:|---|\n",
         m1.n_vertices(),
         m2.n_vertices()
     );
