@@ -268,6 +268,13 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
             .into());
         }
     };
+    if !(a.train_fraction > 0.0 && a.train_fraction <= 1.0) {
+        return Err(format!(
+            "--train-fraction {} must lie in (0, 1] (1 trains on every shape)",
+            a.train_fraction
+        )
+        .into());
+    }
     let split_train: Vec<usize> = if a.train_fraction >= 1.0 {
         (0..ds.shapes.len()).collect()
     } else {
@@ -294,6 +301,14 @@ fn run_train(a: TrainArgs) -> Result<ExitCode, CliError> {
     cfg.in_channels = names.len();
     cfg.side = a.side;
     cfg.num_classes = ds.classes.len();
+    if ds.classes.len() < 2 {
+        return Err(format!(
+            "the dataset has {} class ({:?}): a classifier needs at least 2 labelled classes (check --labels)",
+            ds.classes.len(),
+            ds.classes
+        )
+        .into());
+    }
     noniso_gwcnn::cnn::Cnn::new(cfg)
         .map_err(|e| -> CliError { format!("--side {}: {e}", a.side).into() })?;
     // Preprocess first, then show the training bars (they would overlap the preprocessing one).

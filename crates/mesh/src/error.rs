@@ -54,6 +54,16 @@ pub enum MeshError {
         /// Its coordinates.
         coords: [f64; 3],
     },
+    /// A vertex coordinate is so large that squared lengths and areas overflow f64.
+    #[error(
+        "vertex {vertex} has coordinates {coords:?}: beyond 1e150 their squares overflow, so lengths and areas would be infinite; rescale the mesh"
+    )]
+    CoordinateOverflow {
+        /// Vertex index.
+        vertex: usize,
+        /// Its coordinates.
+        coords: [f64; 3],
+    },
     /// The mesh fails validation; the report lists every problem found.
     #[error("invalid mesh: {0}")]
     Invalid(Box<crate::validate::ValidationReport>),

@@ -100,6 +100,15 @@ impl TriMesh {
                 coords: vertices[v as usize],
             });
         }
+        if let Some(v) = vertices
+            .iter()
+            .position(|p| p.iter().any(|x| x.abs() > 1e150))
+        {
+            return Err(MeshError::CoordinateOverflow {
+                vertex: v,
+                coords: vertices[v],
+            });
+        }
         if !report.is_acceptable(opts) {
             return Err(MeshError::Invalid(Box::new(report)));
         }

@@ -387,3 +387,24 @@ fn an_npy_shape_that_overflows_is_an_error() {
         "{e}"
     );
 }
+
+#[test]
+fn ply_index_lists_by_another_name_and_landmark_messages_in_file_values() {
+    let y = tmp("indices.ply");
+    std::fs::write(
+        &y,
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+    )
+    .unwrap();
+    assert_eq!(io::read_mesh(&y).unwrap().n_faces(), 1);
+    let m = fixtures::icosphere(1);
+    let l = tmp("lm_zero.txt");
+    std::fs::write(&l, "1 2\n0 5\n").unwrap();
+    let e = io::maps::read_landmarks(&l, true, Some((&m, &m)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("line 2: landmark (0, 5)") && e.contains("1-based"),
+        "{e}"
+    );
+}

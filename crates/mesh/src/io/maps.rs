@@ -369,16 +369,40 @@ pub fn read_landmarks(
             ));
         }
         let (a, b) = (v[0] - one_based as i64, v[1] - one_based as i64);
+        let base = if one_based { "1-based" } else { "0-based" };
+        if a < 0 || b < 0 {
+            return Err(MeshError::parse(
+                p,
+                format!(
+                    "line {}: landmark ({}, {}) is below the first vertex of a {base} file{}",
+                    ln + 1,
+                    v[0],
+                    v[1],
+                    if one_based {
+                        " (drop --one-based for a 0-based file)"
+                    } else {
+                        ""
+                    }
+                ),
+            ));
+        }
         if let Some((s, tg)) = meshes
-            && (a < 0 || a as usize >= s.n_vertices() || b < 0 || b as usize >= tg.n_vertices())
+            && (a as usize >= s.n_vertices() || b as usize >= tg.n_vertices())
         {
             return Err(MeshError::parse(
                 p,
                 format!(
-                    "line {}: landmark ({a}, {b}) out of range (source has {}, target {} vertices)",
+                    "line {}: landmark ({}, {}) of a {base} file is out of range (source has {}, target {} vertices){}",
                     ln + 1,
+                    v[0],
+                    v[1],
                     s.n_vertices(),
-                    tg.n_vertices()
+                    tg.n_vertices(),
+                    if one_based {
+                        ""
+                    } else {
+                        " (pass --one-based for a 1-based file)"
+                    }
                 ),
             ));
         }

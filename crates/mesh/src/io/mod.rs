@@ -425,6 +425,10 @@ pub(crate) fn name_mesh_error(path: &Path, e: MeshError) -> MeshError {
             path: path.to_path_buf(),
             message: format!("mesh is empty: {vertices} vertices, {faces} faces"),
         },
+        e @ MeshError::CoordinateOverflow { .. } => MeshError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        },
         other => other,
     }
 }

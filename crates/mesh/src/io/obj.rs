@@ -1,6 +1,6 @@
 //! Wavefront OBJ reader and writer. Only geometry is read: `v` positions and `f` faces
 //! (`v`, `v/vt`, `v//vn`, `v/vt/vn` references, negative = relative indices, polygons
-//! fan-triangulated); all objects and groups are merged into one mesh, keeping the file's vertex
+//! triangulated, a leading byte-order mark skipped); all objects and groups are merged into one mesh, keeping the file's vertex
 //! numbering (so unreferenced vertices are reported rather than silently dropped, which is why
 //! this reader is ours and not tobj's).
 
@@ -17,11 +17,26 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<RawMesh> {
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     let mut idx = Vec::new();
+    // A UTF-8 byte-order mark would otherwise hide the first line's keyword.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (ln, raw) in text.lines().enumerate() {
         let ln = ln + 1;
         let line = raw.split('#').next().unwrap_or("").trim();
         let mut it = line.split_whitespace();
-        match it.next() {
+        let key = it.next();
+        if let Some(k) = key
+            && k != k.to_ascii_lowercase()
+            && matches!(k.to_ascii_lowercase().as_str(), "v" | "f" | "vt" | "vn")
+        {
+            return Err(err(
+                ln,
+                format!(
+                    "keyword {k:?}: OBJ keywords are lower case (`{}`)",
+                    k.to_ascii_lowercase()
+                ),
+            ));
+        }
+        match key {
             Some("v") => {
                 let mut xyz = [0.0; 3];
                 for (d, x) in xyz.iter_mut().enumerate() {
@@ -41,7 +56,19 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<RawMesh> {
                         .map_err(|_| err(ln, format!("bad face vertex reference {t:?}")))?;
                     let i = match i {
                         0 => return Err(err(ln, "face vertex index 0 (OBJ is 1-based)".into())),
-                        i if i < 0 => vertices.len() as i64 + i,
+                        i if i < 0 => {
+                            let r = vertices.len() as i64 + i;
+                            if r < 0 {
+                                return Err(err(
+                                    ln,
+                                    format!(
+                                        "relative face index {i} reaches before the first vertex ({} vertices defined so far)",
+                                        vertices.len()
+                                    ),
+                                ));
+                            }
+                            r
+                        }
                         i => i - 1,
                     };
                     idx.push(i);

@@ -178,6 +178,30 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
         let is_vertex = el.name == "vertex";
         let is_face = el.name == "face";
         let is_strip = el.name == "tristrips";
+        // The index list of a face/tristrips element: `vertex_indices` or `vertex_index`, or
+        // else its only list property whatever its name (some writers say `indices`).
+        let lists: Vec<&str> = el
+            .props
+            .iter()
+            .filter(|p| p.list.is_some())
+            .map(|p| p.name.as_str())
+            .collect();
+        let index_name: Option<&str> = if lists.contains(&"vertex_indices") {
+            Some("vertex_indices")
+        } else if lists.contains(&"vertex_index") {
+            Some("vertex_index")
+        } else if lists.len() == 1 {
+            Some(lists[0])
+        } else {
+            None
+        };
+        if (is_face || is_strip) && index_name.is_none() {
+            return Err(err(format!(
+                "{} element has no vertex index list (list properties: {lists:?}; expected `vertex_indices`)",
+                el.name
+            )));
+        }
+        let index_name = index_name.unwrap_or("vertex_indices").to_string();
         if is_vertex {
             have_vertex = true;
             // At most what the data can hold (every property takes at least one byte, or two
@@ -223,7 +247,7 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                                 .map_err(|m| err(format!("{}: {m}", ctx())))?,
                         );
                     }
-                    let is_index = prop.name == "vertex_indices" || prop.name == "vertex_index";
+                    let is_index = prop.name == index_name;
                     if is_face && is_index {
                         if list.len() < 3 {
                             return Err(err(format!(
