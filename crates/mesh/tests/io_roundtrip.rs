@@ -372,7 +372,7 @@ fn an_npy_shape_that_overflows_is_an_error() {
     let p = tmp("overflow.npy");
     let header = "{'descr': '<f8', 'fortran_order': False, 'shape': (4294967296, 536870912), }";
     let mut h = header.to_string();
-    while (10 + h.len() + 1) % 64 != 0 {
+    while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
     h.push('\n');

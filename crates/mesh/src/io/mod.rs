@@ -203,7 +203,7 @@ pub(crate) fn triangulate(
     let ax = (0..3)
         .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
         .expect("3 axes");
-    if !(n[ax].abs() > 0.0) || !n[ax].is_finite() {
+    if n[ax] == 0.0 || !n[ax].is_finite() {
         fan(faces);
         return Ok(());
     }
