@@ -9,6 +9,7 @@ mod bench_project;
 mod bench_rhm;
 mod check_pyfm;
 mod data;
+mod fuzz;
 mod pyenv;
 mod repro;
 mod repro_auto;
@@ -43,8 +44,14 @@ commands:
   bench rhm          RHM vs the NumPy RHM port (same energy, same start) on a FAUST and a TOSCA pair
   bench project      projection in R^k vs exhaustive search, nearest vertex and pyFM
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
+  fuzz [--seconds S] [--seed N]
+                     bounded mutation fuzzing of every reader (no panic, hang or outsized allocation)
 
 data directory: $NONISO_DATA, default ../shared/data (relative to the workspace root)";
+
+/// The system allocator, recording the largest request while `cargo xtask fuzz` runs.
+#[global_allocator]
+static GLOBAL: fuzz::Tracking = fuzz::Tracking;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -66,6 +73,7 @@ fn main() -> ExitCode {
         ["bench", "match", rest @ ..] => bench_match::run_bench(&owned(rest)),
         ["bench", "rhm", rest @ ..] => bench_rhm::run_bench(&owned(rest)),
         ["suite", rest @ ..] => suite::run(rest),
+        ["fuzz", rest @ ..] => fuzz::run(rest),
         ["repro", rest @ ..] => repro::run(rest),
         ["-h"] | ["--help"] | ["help"] | [] => {
             println!("{USAGE}");

@@ -10,7 +10,32 @@ use crate::error::{MeshError, Result};
 /// Parses glTF JSON or GLB bytes; external buffers are resolved relative to `path`.
 pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
     let err = |m: String| MeshError::parse(path, m);
-    let g = gltf::Gltf::from_slice(bytes).map_err(|e| err(format!("glTF: {e}")))?;
+    let raw =
+        gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| err(format!("glTF: {e}")))?;
+    // gltf-json 1.4's validator indexes the accessors of a primitive before checking that
+    // they exist (and panics on a dangling index): check those references first.
+    let root = raw.document.into_json();
+    let n_acc = root.accessors.len();
+    for (mi, m) in root.meshes.iter().enumerate() {
+        for (pi, prim) in m.primitives.iter().enumerate() {
+            let refs = prim
+                .attributes
+                .values()
+                .map(|a| a.value())
+                .chain(prim.indices.iter().map(|a| a.value()));
+            for a in refs {
+                if a >= n_acc {
+                    return Err(err(format!(
+                        "glTF: mesh {mi} primitive {pi} references accessor {a}, but the file has {n_acc} accessors"
+                    )));
+                }
+            }
+        }
+    }
+    let g = gltf::Gltf {
+        document: gltf::Document::from_json(root).map_err(|e| err(format!("glTF: {e}")))?,
+        blob: raw.blob,
+    };
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for b in g.document.buffers() {
         let data = match b.source() {
@@ -83,6 +108,77 @@ pub fn parse_gltf(bytes: &[u8], path: &Path) -> Result<RawMesh> {
                         prim.index(),
                         prim.mode()
                     )));
+                }
+                let here = format!("mesh {} primitive {}", mesh.index(), prim.index());
+                // Check the accessors against their buffers first: the gltf crate's reader
+                // returns nothing (or panics on a non-integer index type) when they disagree.
+                let check = |a: &gltf::Accessor, what: &str| -> Result<()> {
+                    let size = a.size();
+                    let view = a.view().ok_or_else(|| {
+                        err(format!(
+                            "{here}: {what} accessor {} has no buffer view (sparse accessors are not read)",
+                            a.index()
+                        ))
+                    })?;
+                    let stride = view.stride().unwrap_or(size);
+                    let need = match a.count() {
+                        0 => Some(0),
+                        c => (c - 1)
+                            .checked_mul(stride)
+                            .and_then(|x| x.checked_add(size))
+                            .and_then(|x| x.checked_add(a.offset())),
+                    };
+                    if need.is_none_or(|n| n > view.length()) {
+                        return Err(err(format!(
+                            "{here}: {what} accessor {} declares {} elements, more than its buffer view {} ({} bytes) holds",
+                            a.index(),
+                            a.count(),
+                            view.index(),
+                            view.length()
+                        )));
+                    }
+                    let blen = buffers.get(view.buffer().index()).map_or(0, Vec::len);
+                    if view
+                        .offset()
+                        .checked_add(view.length())
+                        .is_none_or(|e| e > blen)
+                    {
+                        return Err(err(format!(
+                            "{here}: buffer view {} (bytes {}..+{}) lies outside buffer {} ({blen} bytes)",
+                            view.index(),
+                            view.offset(),
+                            view.length(),
+                            view.buffer().index()
+                        )));
+                    }
+                    Ok(())
+                };
+                if let Some(a) = prim.get(&gltf::Semantic::Positions) {
+                    if a.dimensions() != gltf::accessor::Dimensions::Vec3
+                        || a.data_type() != gltf::accessor::DataType::F32
+                    {
+                        return Err(err(format!(
+                            "{here}: POSITION accessor {} is {:?} of {:?}; glTF requires VEC3 of float",
+                            a.index(),
+                            a.dimensions(),
+                            a.data_type()
+                        )));
+                    }
+                    check(&a, "POSITION")?;
+                }
+                if let Some(a) = prim.indices() {
+                    use gltf::accessor::DataType as D;
+                    if !matches!(a.data_type(), D::U8 | D::U16 | D::U32)
+                        || a.dimensions() != gltf::accessor::Dimensions::Scalar
+                    {
+                        return Err(err(format!(
+                            "{here}: index accessor {} is {:?} of {:?}; glTF indices are scalar unsigned byte, short or int",
+                            a.index(),
+                            a.dimensions(),
+                            a.data_type()
+                        )));
+                    }
+                    check(&a, "index")?;
                 }
                 let reader = prim.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
                 let pos: Vec<[f32; 3]> = reader
