@@ -9,6 +9,7 @@
 //! - fig3.3: α sweep on the disk → bent disk pair: final Dirichlet energy (÷ its first value)
 //!   and the sum of the relative mapped areas of both directions (ideally 2).
 //! - fig3.4: a spring pair: RHM in the R³ positions against the R^8 geodesic embedding.
+//! - fig3.13: robustness to the target's vertex noise, resolution and anisotropic tessellation.
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -40,6 +41,7 @@ pub fn run(id: &str, args: &[&str]) -> R<()> {
         "fig3.2" => ("34_fig3.2", fig3_2()?),
         "fig3.3" => ("35_fig3.3", fig3_3()?),
         "fig3.4" => ("36_fig3.4", fig3_4()?),
+        "fig3.13" => ("36b_fig3.13", fig3_13()?),
         _ => return Err(format!("unknown reproduction {id}")),
     };
     let _ = writeln!(
@@ -642,6 +644,126 @@ fn fig3_4() -> R<String> {
             fmt_inf(rep.conformal_distortion.median),
             rep.reversibility.as_ref().map_or(f64::NAN, |x| x.mean),
             rep.surface_coverage
+        );
+    }
+    md.push('\n');
+    Ok(md)
+}
+
+// ---------------------------------------------------------------------------------------
+// fig3.13
+
+/// A map near `gt`: each image moved to a random vertex 2 rings from its nearest vertex.
+fn ring_noise(gt: &PreciseMap, tgt: &TriMesh, seed: u64) -> PreciseMap {
+    use rand::{Rng, SeedableRng, rngs::SmallRng};
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let nb = tgt.vertex_neighbors();
+    let vf = tgt.vertex_faces();
+    PreciseMap {
+        points: gt
+            .points
+            .iter()
+            .map(|p| {
+                let mut v = p.nearest_corner_vertex(tgt);
+                for _ in 0..2 {
+                    let n = nb.of(v as usize);
+                    v = n[rng.random_range(0..n.len())];
+                }
+                let f = vf.of(v as usize)[0];
+                let c = tgt.faces()[f as usize]
+                    .iter()
+                    .position(|&x| x == v)
+                    .expect("a face of v has v");
+                SurfacePoint::at_corner(f, c)
+            })
+            .collect(),
+    }
+}
+
+fn fig3_13() -> R<String> {
+    let mut md = String::from(
+        "## fig3.13: robustness to noise, resolution and tessellation of the target\n\n",
+    );
+    md += "Source: the icosphere (3 subdivisions, 642 vertices); targets: the bulged UV sphere of the `sphere_bulge` fixture in four versions, with the exact map of each. RHM (paper defaults) from the exact map moved 2 rings at random, with its nearest-neighbour inverse. Vertex noise: every target vertex moved radially by 0.3 mean edge lengths × a pseudo-random factor in [−1, 1] (the exact map keeps its faces and weights). Error: mean R³ distance to the exact map ÷ √area (the noisy target's own exact map for the noisy row). RHM's minimizer is not the exact map of this non-isometric pair; the floor column is RHM started from the exact map itself.\n\n| target | vertices | error of the start | error of RHM | RHM from the exact map (its floor) | reversibility.mean | conformal_distortion.median | render |\n|---|---:|---:|---:|---:|---:|---:|---|\n";
+    let cases: Vec<(&str, fixtures::FixturePair, bool)> = vec![
+        (
+            "UV sphere 20 × 40 (reference)",
+            fixtures::sphere_pair(3, 20, 40),
+            false,
+        ),
+        (
+            "the same with vertex noise",
+            fixtures::sphere_pair(3, 20, 40),
+            true,
+        ),
+        (
+            "coarser, 10 × 20 (decimated)",
+            fixtures::sphere_pair(3, 10, 20),
+            false,
+        ),
+        (
+            "anisotropic, 48 × 12 (long thin triangles)",
+            fixtures::sphere_pair(3, 48, 12),
+            false,
+        ),
+    ];
+    for (i, (name, pair, noisy)) in cases.into_iter().enumerate() {
+        let m1 = pair.source.clone();
+        let m2 = if noisy {
+            let h = pair.target.mean_edge_length() * 0.3;
+            pair.target
+                .map_vertices(|p| {
+                    let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                    let t = ((p[0] * 12.9898 + p[1] * 78.233 + p[2] * 37.719).sin() * 43758.5453)
+                        .fract();
+                    let d = h * (2.0 * t.abs() - 1.0) / r;
+                    [p[0] * (1.0 + d), p[1] * (1.0 + d), p[2] * (1.0 + d)]
+                })
+                .map_err(s)?
+        } else {
+            pair.target.clone()
+        };
+        let gt = &pair.ground_truth;
+        let start12 = ring_noise(gt, &m2, 13 + i as u64);
+        let start21 = noniso_refine::problem::nearest_inverse(
+            &PointwiseMap::Precise(start12.clone()),
+            &m1,
+            &m2,
+        )
+        .map_err(s)?
+        .to_precise(&m1);
+        let (x1, x2) = (embedding(&m1)?, embedding(&m2)?);
+        let start = RhmStart {
+            p12: Some(start12.clone()),
+            p21: Some(start21),
+            ..Default::default()
+        };
+        let r = rhm_run(&m1, &m2, &x1, &x2, &start, &RhmOptions::default())?;
+        let rep = report(&m1, &m2, &r.map12, &r.map21)?;
+        let exact = RhmStart {
+            p12: Some(gt.clone()),
+            p21: Some(
+                noniso_refine::problem::nearest_inverse(
+                    &PointwiseMap::Precise(gt.clone()),
+                    &m1,
+                    &m2,
+                )
+                .map_err(s)?
+                .to_precise(&m1),
+            ),
+            ..Default::default()
+        };
+        let floor = rhm_run(&m1, &m2, &x1, &x2, &exact, &RhmOptions::default())?;
+        let f = render(&format!("fig3.13_{i}"), &r.map12, &m1, &m2, View::Front)?;
+        let _ = writeln!(
+            md,
+            "| {name} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {} | ![](figures/{f}) |",
+            m2.n_vertices(),
+            r3_error(&start12, gt, &m2),
+            r3_error(&r.map12, gt, &m2),
+            r3_error(&floor.map12, gt, &m2),
+            rep.reversibility.as_ref().map_or(f64::NAN, |x| x.mean),
+            fmt_inf(rep.conformal_distortion.median)
         );
     }
     md.push('\n');
