@@ -249,7 +249,7 @@ fn layer_workload(
         "alpha", "solver", "time [s]", "POT/ours", "GW objective", "rel diff", "plan L1", "sweeps"
     );
     // The dense-product floor: every outer iteration of Alg. C.1 (ours and POT's) needs the
-    // pair D0[μ0]·Γ·[μ]Dᵀ (two n³ products), plus one for the start. faer runs on the
+    // pair D0\[μ0\]·Γ·\[μ\]Dᵀ (two n³ products), plus one for the start. faer runs on the
     // workload's own matrices in f32 (our cheapest product) and f64, numpy (POT's BLAS) on
     // random ones of the same shapes (GEMM time does not depend on the values).
     let floor = gemm_floor(&d0, &s.d, iters + 1)?;
@@ -430,7 +430,7 @@ fn pair_time<T: faer::traits::ComplexField + Copy>(
     median(&ts)
 }
 
-/// Times of `pairs` product pairs D0[μ0]·Γ·[μ]Dᵀ (medians of 7 single pairs, scaled).
+/// Times of `pairs` product pairs D0\[μ0\]·Γ·\[μ\]Dᵀ (medians of 7 single pairs, scaled).
 struct GemmFloor {
     pairs: usize,
     flops_per_pair: f64,
@@ -483,7 +483,7 @@ fn gemm_floor(d0: &Mat<f64>, d: &Mat<f64>, pairs: usize) -> Result<GemmFloor, St
     })
 }
 
-/// One cold-started projection of the first GW kernel, K = exp(D0[μ0]Γ⁰[μ]Dᵀ/α), ours vs
+/// One cold-started projection of the first GW kernel, K = exp(D0\[μ0\]Γ⁰\[μ\]Dᵀ/α), ours vs
 /// `ot.sinkhorn(μ0, μ, M = −ln K, reg = 1)` (same kernel, same marginals, same tolerance).
 fn sinkhorn_only(n: usize, alpha: f64, tol: f64, reps: usize) -> Result<(), String> {
     let dir = workspace_root()

@@ -60,7 +60,7 @@ pub struct Args {
     /// Output plan (.npy, n0 × n): the density Γ (Γμ = 1, Γᵀμ0 = 1) unless --coupling.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Write the coupling π = [μ0]Γ[μ] (POT's `T`, marginals μ0 and μ) instead of Γ.
+    /// Write the coupling π = \[μ0\]Γ\[μ\] (POT's `T`, marginals μ0 and μ) instead of Γ.
     #[arg(long)]
     pub coupling: bool,
     /// Also write the samples as .npz: `source_positions` (n × 3, in the unit-area frame the

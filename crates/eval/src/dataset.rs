@@ -150,7 +150,7 @@ impl DatasetPaths {
     }
 }
 
-/// A source/target pair of a dataset with its sparse ground truth (T(A.vts[i]) = B.vts[i], and
+/// A source/target pair of a dataset with its sparse ground truth (T(A.vts\[i\]) = B.vts\[i\], and
 /// the mirrored B.sym.vts when present).
 #[derive(Debug)]
 pub struct Pair {

@@ -42,7 +42,7 @@ impl GeodesicErrorOptions {
 }
 
 /// Ground-truth correspondences: row i says that source vertex `source[i]` corresponds to
-/// target vertex `target[i]` (T12(source[i]) = target[i]); `target_sym[i]`, when given, is the
+/// target vertex `target[i]` (T12(source\[i\]) = target\[i\]); `target_sym[i]`, when given, is the
 /// mirrored (intrinsically symmetric) ground truth of the same row.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct GroundTruth {
@@ -307,7 +307,7 @@ impl TargetDistances {
 }
 
 /// The geodesic error of `map` (images of the source vertices on `target`) against `gt`
-/// (Kim et al. 2011 protocol): for each row i, d_M2(T12(source[i]), target[i]) / √area(M2).
+/// (Kim et al. 2011 protocol): for each row i, d_M2(T12(source\[i\]), target\[i\]) / √area(M2).
 pub fn geodesic_error(
     source: &TriMesh,
     target: &TriMesh,

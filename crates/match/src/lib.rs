@@ -3,7 +3,7 @@
 //! The correspondence pipeline every entry point of noniso calls (the `noniso match` and
 //! `noniso batch` commands, the demo, the xtask suite, benchmarks and reproductions):
 //! - [`pipeline`]: [`prepare`] a pair once (unit-area shapes with their bases), [`run`] a chain
-//!   of methods ([`Stage`]: ZoomOut, DND, ICP) from an [`Init`], get every stage's map and a
+//!   of methods ([`Stage`]: ZoomOut, DND, ICP) from an [`Init`](noniso_refine::Init), get every stage's map and a
 //!   serializable [`MatchReport`];
 //! - [`options`]: [`MatchOptions`], the paper defaults of every method in one place;
 //! - [`batch`]: [`batch::run_batch`] over a pair list, resumable (`maps/`, `reports/`), sharded

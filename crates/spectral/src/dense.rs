@@ -51,7 +51,7 @@ fn tn_seq(mut out: MatMut<'_, f64>, a: MatRef<'_, f64>, b: MatRef<'_, f64>) {
 }
 
 /// Returns `aᵀ b` (a: n × p, b: n × q) as a p × q matrix; partial products over fixed row
-/// chunks ([`row_chunks`]) are summed in chunk order.
+/// chunks (`row_chunks`) are summed in chunk order.
 pub fn matmul_tn(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let n = a.nrows();
     let (p, q) = (a.ncols(), b.ncols());
@@ -167,7 +167,7 @@ pub fn sparse_times_dense(w: &noniso_mesh::SparseMat, x: MatRef<'_, f64>) -> Mat
 }
 
 /// `D W D X` for a sparse W (CSC) and an optional diagonal D (`None`: the identity; with D, W
-/// must be square). Columns of X are taken [`SPMM_COLS`] at a time: copied (scaled) into a
+/// must be square). Columns of X are taken `SPMM_COLS` at a time: copied (scaled) into a
 /// row-major buffer (rows padded to the SIMD width), every stored entry W_rk then adds one
 /// scaled row of it to one row of the row-major result with SIMD multiply-adds, and the result
 /// is copied (scaled) back. The two buffers are small and reused (fresh pages are costly).

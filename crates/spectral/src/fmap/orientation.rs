@@ -65,7 +65,7 @@ pub(crate) fn multiplication_operator(b: &LaplaceBasis, f: &[f64]) -> Mat<f64> {
 
 /// The orientation operator of a function f in the reduced basis (k × k):
 /// (R_f)_{ab} = Σ_faces A_face · avg(ψ_a) · ⟨n × ∇f, ∇ψ_b⟩ (Ren et al. 2018), as used by
-/// [`FmapEstimateOptions::orient_mu`].
+/// [`FmapEstimateOptions::orient_mu`](crate::fmap::FmapEstimateOptions::orient_mu).
 ///
 /// # Panics
 /// If `f` or the basis does not have one entry per vertex of `mesh`.
