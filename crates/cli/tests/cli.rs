@@ -87,6 +87,32 @@ fn denoise_then_evaluate_a_fixture_pair() {
         fixture("sphere_bulge_source.off"),
         fixture("sphere_bulge_target.off"),
     );
+    // The ground truth with every image moved to a vertex 2 rings away (a fixed walk), so
+    // that denoising has something to remove.
+    let target = noniso_mesh::io::read_mesh(&tgt).unwrap();
+    let gt = noniso_mesh::io::maps::read_vertex_map(fixture("sphere_bulge_gt.vmap"), false, None)
+        .unwrap();
+    let nb = target.vertex_neighbors();
+    let noisy_targets: Vec<u32> = gt
+        .targets
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            let a = nb.of(v as usize);
+            let w = a[i % a.len()];
+            let b = nb.of(w as usize);
+            b[(i / 3) % b.len()]
+        })
+        .collect();
+    let noisy = tmp("noisy.vmap");
+    noniso_mesh::io::maps::write_vertex_map(
+        &noisy,
+        &noniso_mesh::VertexMap {
+            targets: noisy_targets,
+        },
+        false,
+    )
+    .unwrap();
     let out_map = tmp("denoised.precise");
     let v = json(
         &bin()
@@ -94,7 +120,7 @@ fn denoise_then_evaluate_a_fixture_pair() {
             .arg(&src)
             .arg(&tgt)
             .arg("--map")
-            .arg(fixture("sphere_bulge_gt.vmap"))
+            .arg(&noisy)
             .args(["--k1", "40", "--k2", "30", "--json", "-o"])
             .arg(&out_map)
             .output()
@@ -123,8 +149,20 @@ fn denoise_then_evaluate_a_fixture_pair() {
     };
     let e = eval(&out_map);
     let g = e["geodesic_error"]["mean"].as_f64().unwrap();
+    let en = eval(&noisy);
+    let gn = en["geodesic_error"]["mean"].as_f64().unwrap();
     assert!(g < 0.05, "denoised geodesic error {g}");
-    assert!(e["conformal_distortion"]["mean"].as_f64().is_some());
+    assert!(g < 0.8 * gn, "denoising must lower the error: {gn} -> {g}");
+    let (c, cn) = (
+        e["conformal_distortion"]["median_finite"].as_f64().unwrap(),
+        en["conformal_distortion"]["median_finite"]
+            .as_f64()
+            .unwrap(),
+    );
+    assert!(
+        c < cn,
+        "denoising must lower the conformal distortion: {cn} -> {c}"
+    );
     let e0 = eval(&fixture("sphere_bulge_gt.vmap"));
     assert_eq!(e0["geodesic_error"]["mean"].as_f64().unwrap(), 0.0);
 }
