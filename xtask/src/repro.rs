@@ -46,6 +46,24 @@ pub fn write_section(id: &str, body: &str) -> Result<(), String> {
     atomic_write(&docs().join("reproductions.md"), all.as_bytes()).map_err(|e| e.to_string())
 }
 
+/// Writes `docs/figures/{fig}.svg` and `.png`: cumulative geodesic-error curves of `series`
+/// (percent of rows against error ÷ √area) titled by `dataset`.
+pub fn write_error_curves(
+    fig: &str,
+    dataset: &str,
+    series: &[noniso_eval::Series],
+) -> Result<(), String> {
+    let mut po = PlotOptions::titled(
+        format!("{dataset}: cumulative geodesic error"),
+        "geodesic error / sqrt(area)",
+    );
+    po.percent = true;
+    std::fs::create_dir_all(figures()).map_err(|e| e.to_string())?;
+    write_curves_svg(figures().join(format!("{fig}.svg")), series, &po)
+        .map_err(|e| e.to_string())?;
+    write_curves_png(figures().join(format!("{fig}.png")), series, &po).map_err(|e| e.to_string())
+}
+
 pub fn run(args: &[&str]) -> Result<(), String> {
     match args {
         ["baselines", rest @ ..] => baselines(rest),

@@ -57,22 +57,8 @@ impl Acc {
         self.seconds.push(seconds);
     }
     fn pooled(&self) -> Option<Curve> {
-        let (n0, c0) = self.curves.first()?;
-        let total: usize = self.curves.iter().map(|c| c.0).sum();
-        let _ = n0;
-        let fractions = (0..c0.thresholds.len())
-            .map(|j| {
-                self.curves
-                    .iter()
-                    .map(|(n, c)| c.fractions[j] * *n as f64)
-                    .sum::<f64>()
-                    / total as f64
-            })
-            .collect();
-        Some(Curve {
-            thresholds: c0.thresholds.clone(),
-            fractions,
-        })
+        let c: Vec<(usize, &Curve)> = self.curves.iter().map(|(n, c)| (*n, c)).collect();
+        Curve::pooled(&c)
     }
 }
 
@@ -329,24 +315,7 @@ fn dataset(root: &std::path::Path, ds: Dataset, n_pairs: usize) -> R<String> {
         }
     }
     let fig = format!("match_{}", ds.dir_name());
-    let mut po = noniso_eval::PlotOptions::titled(
-        format!("{}: cumulative geodesic error", ds.dir_name()),
-        "geodesic error / sqrt(area)",
-    );
-    po.percent = true;
-    std::fs::create_dir_all(crate::repro::figures()).map_err(s)?;
-    noniso_eval::write_curves_svg(
-        crate::repro::figures().join(format!("{fig}.svg")),
-        &series,
-        &po,
-    )
-    .map_err(s)?;
-    noniso_eval::write_curves_png(
-        crate::repro::figures().join(format!("{fig}.png")),
-        &series,
-        &po,
-    )
-    .map_err(s)?;
+    crate::repro::write_error_curves(&fig, ds.dir_name(), &series)?;
     let _ = writeln!(md, "\n![](figures/{fig}.svg)\n");
     Ok(md)
 }

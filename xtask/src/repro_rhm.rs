@@ -400,57 +400,29 @@ fn dataset(
             mean(col(&|v| v["seconds"].as_f64())),
         );
         // Pooled cumulative curve, rows weighted by their ground-truth counts.
-        let curves: Vec<(f64, Vec<f64>, Vec<f64>)> = vals
+        let curves: Vec<(usize, Curve)> = vals
             .iter()
             .filter_map(|v| {
                 let g = &v["geodesic_error"];
-                let n = g["n_rows"].as_f64()?;
-                let c: Vec<f64> = g["curve"]
-                    .as_array()?
-                    .iter()
-                    .filter_map(Value::as_f64)
-                    .collect();
-                let t: Vec<f64> = g["thresholds"]
-                    .as_array()?
-                    .iter()
-                    .filter_map(Value::as_f64)
-                    .collect();
-                Some((n, c, t))
+                let floats = |x: &Value| -> Option<Vec<f64>> {
+                    Some(x.as_array()?.iter().filter_map(Value::as_f64).collect())
+                };
+                Some((
+                    g["n_rows"].as_u64()? as usize,
+                    Curve {
+                        thresholds: floats(&g["thresholds"])?,
+                        fractions: floats(&g["curve"])?,
+                    },
+                ))
             })
             .collect();
-        if let Some((_, c0, t0)) = curves.first() {
-            let total: f64 = curves.iter().map(|c| c.0).sum();
-            let fractions = (0..c0.len())
-                .map(|j| curves.iter().map(|(n, c, _)| c[j] * n).sum::<f64>() / total)
-                .collect();
-            series.push(Series::new(
-                *name,
-                Curve {
-                    thresholds: t0.clone(),
-                    fractions,
-                },
-            ));
+        let weighted: Vec<(usize, &Curve)> = curves.iter().map(|(n, c)| (*n, c)).collect();
+        if let Some(c) = Curve::pooled(&weighted) {
+            series.push(Series::new(*name, c));
         }
     }
     let fig = format!("rhm_{}", ds.dir_name());
-    let mut po = noniso_eval::PlotOptions::titled(
-        format!("{}: cumulative geodesic error", ds.dir_name()),
-        "geodesic error / sqrt(area)",
-    );
-    po.percent = true;
-    std::fs::create_dir_all(crate::repro::figures()).map_err(s)?;
-    noniso_eval::write_curves_svg(
-        crate::repro::figures().join(format!("{fig}.svg")),
-        &series,
-        &po,
-    )
-    .map_err(s)?;
-    noniso_eval::write_curves_png(
-        crate::repro::figures().join(format!("{fig}.png")),
-        &series,
-        &po,
-    )
-    .map_err(s)?;
+    crate::repro::write_error_curves(&fig, ds.dir_name(), &series)?;
     let _ = writeln!(md, "\n![](figures/{fig}.svg)\n");
     Ok(md)
 }

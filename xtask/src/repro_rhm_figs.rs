@@ -653,33 +653,6 @@ fn fig3_4() -> R<String> {
 // ---------------------------------------------------------------------------------------
 // fig3.13
 
-/// A map near `gt`: each image moved to a random vertex 2 rings from its nearest vertex.
-fn ring_noise(gt: &PreciseMap, tgt: &TriMesh, seed: u64) -> PreciseMap {
-    use rand::{Rng, SeedableRng, rngs::SmallRng};
-    let mut rng = SmallRng::seed_from_u64(seed);
-    let nb = tgt.vertex_neighbors();
-    let vf = tgt.vertex_faces();
-    PreciseMap {
-        points: gt
-            .points
-            .iter()
-            .map(|p| {
-                let mut v = p.nearest_corner_vertex(tgt);
-                for _ in 0..2 {
-                    let n = nb.of(v as usize);
-                    v = n[rng.random_range(0..n.len())];
-                }
-                let f = vf.of(v as usize)[0];
-                let c = tgt.faces()[f as usize]
-                    .iter()
-                    .position(|&x| x == v)
-                    .expect("a face of v has v");
-                SurfacePoint::at_corner(f, c)
-            })
-            .collect(),
-    }
-}
-
 fn fig3_13() -> R<String> {
     let mut md = String::from(
         "## fig3.13: robustness to noise, resolution and tessellation of the target\n\n",
@@ -724,7 +697,7 @@ fn fig3_13() -> R<String> {
             pair.target.clone()
         };
         let gt = &pair.ground_truth;
-        let start12 = ring_noise(gt, &m2, 13 + i as u64);
+        let start12 = fixtures::ring_noise(gt, &m2, 2, 13 + i as u64);
         let start21 = noniso_refine::problem::nearest_inverse(
             &PointwiseMap::Precise(start12.clone()),
             &m1,

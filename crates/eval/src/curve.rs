@@ -41,6 +41,30 @@ impl Curve {
         }
     }
 
+    /// The curve of all rows of several sets pooled: per threshold, the mean of the sets'
+    /// fractions weighted by their row counts. `None` without rows, or when the sets' grids
+    /// differ.
+    pub fn pooled(curves: &[(usize, &Curve)]) -> Option<Curve> {
+        let (_, first) = curves.first()?;
+        let total: usize = curves.iter().map(|c| c.0).sum();
+        if total == 0 || curves.iter().any(|c| c.1.thresholds != first.thresholds) {
+            return None;
+        }
+        let fractions = (0..first.thresholds.len())
+            .map(|j| {
+                curves
+                    .iter()
+                    .map(|(n, c)| c.fractions[j] * *n as f64)
+                    .sum::<f64>()
+                    / total as f64
+            })
+            .collect();
+        Some(Curve {
+            thresholds: first.thresholds.clone(),
+            fractions,
+        })
+    }
+
     /// Area under the curve divided by the x range (1 for a perfect map, 0 when nothing is
     /// below the largest threshold), by the trapezoid rule.
     pub fn normalized_area(&self) -> f64 {

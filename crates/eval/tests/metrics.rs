@@ -566,3 +566,17 @@ fn report_serializes_with_plain_names() {
         "{md}"
     );
 }
+
+#[test]
+fn pooled_curves_weight_each_set_by_its_rows() {
+    use noniso_eval::Curve;
+    let t = vec![0.1, 0.2];
+    let a = Curve::cumulative(&[0.05, 0.15, 0.3], &t); // 1/3, 2/3
+    let b = Curve::cumulative(&[0.05], &t); // 1, 1
+    let p = Curve::pooled(&[(3, &a), (1, &b)]).unwrap();
+    // All four rows together: 2/4 below 0.1, 3/4 below 0.2.
+    assert_eq!(p, Curve::cumulative(&[0.05, 0.15, 0.3, 0.05], &t));
+    let other = Curve::cumulative(&[0.05], &[0.5]);
+    assert!(Curve::pooled(&[(3, &a), (1, &other)]).is_none());
+    assert!(Curve::pooled(&[]).is_none());
+}

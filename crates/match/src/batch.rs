@@ -732,25 +732,15 @@ pub fn write_table(out: &Path, rows: &[PairResult]) -> Result<()> {
 /// The cumulative curve of all rows of all pairs: per threshold, the row-weighted mean of the
 /// pairs' fractions.
 fn pooled_curve(evals: &[&PairEvaluation]) -> Option<Curve> {
-    let first = evals.first()?;
-    let th = first.thresholds.clone();
-    let total: usize = evals.iter().map(|e| e.n_rows).sum();
-    if total == 0 || evals.iter().any(|e| e.thresholds != th) {
-        return None;
-    }
-    let fractions = (0..th.len())
-        .map(|j| {
-            evals
-                .iter()
-                .map(|e| e.curve[j] * e.n_rows as f64)
-                .sum::<f64>()
-                / total as f64
+    let curves: Vec<Curve> = evals
+        .iter()
+        .map(|e| Curve {
+            thresholds: e.thresholds.clone(),
+            fractions: e.curve.clone(),
         })
         .collect();
-    Some(Curve {
-        thresholds: th,
-        fractions,
-    })
+    let weighted: Vec<(usize, &Curve)> = evals.iter().map(|e| e.n_rows).zip(&curves).collect();
+    Curve::pooled(&weighted)
 }
 
 /// Joins the tables (`results.json`) of several batch folders (e.g. the shards of one

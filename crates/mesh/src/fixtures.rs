@@ -587,3 +587,33 @@ pub fn write_all(dir: &std::path::Path) -> crate::Result<Vec<std::path::PathBuf>
     }
     Ok(out)
 }
+
+/// A map near `map` for robustness tests and reproductions: each image moved to its nearest
+/// target vertex, then `rings` steps of a random walk along target edges (seeded), as a corner
+/// point of a face of the vertex reached.
+pub fn ring_noise(map: &PreciseMap, target: &TriMesh, rings: usize, seed: u64) -> PreciseMap {
+    use rand::rngs::SmallRng;
+    use rand::{Rng, SeedableRng};
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let nb = target.vertex_neighbors();
+    let vf = target.vertex_faces();
+    PreciseMap {
+        points: map
+            .points
+            .iter()
+            .map(|p| {
+                let mut v = p.nearest_corner_vertex(target);
+                for _ in 0..rings {
+                    let n = nb.of(v as usize);
+                    v = n[rng.random_range(0..n.len())];
+                }
+                let f = vf.of(v as usize)[0];
+                let c = target.faces()[f as usize]
+                    .iter()
+                    .position(|&x| x == v)
+                    .expect("a face of v contains v");
+                crate::map::SurfacePoint::at_corner(f, c)
+            })
+            .collect(),
+    }
+}

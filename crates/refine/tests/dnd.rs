@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use noniso_mesh::fixtures::{self, FixturePair};
-use noniso_mesh::{PointwiseMap, PreciseMap, SurfacePoint, TriMesh};
+use noniso_mesh::{PointwiseMap, PreciseMap, TriMesh};
 use noniso_refine::dnd::{
     ConsistencyOptions, DndOptions, DndZoomOutOptions, Recovery, deblur, deblur_consistent,
     denoise, zoomout,
@@ -139,28 +139,7 @@ fn denoising_reduces_the_error_of_a_noisy_map() {
     let s = setup(fixtures::disk_pair(12, 10), 40, 20);
     let (tgt, gt) = (&s.pair.target, &s.pair.ground_truth);
     // Noise: move each image to a random vertex of the 2-ring around its nearest vertex.
-    let mut rng = SmallRng::seed_from_u64(3);
-    let nb = tgt.vertex_neighbors();
-    let vf = tgt.vertex_faces();
-    let noisy = PreciseMap {
-        points: gt
-            .points
-            .iter()
-            .map(|p| {
-                let mut v = p.nearest_corner_vertex(tgt);
-                for _ in 0..2 {
-                    let n = nb.of(v as usize);
-                    v = n[rng.random_range(0..n.len())];
-                }
-                let f = vf.of(v as usize)[0];
-                let c = tgt.faces()[f as usize]
-                    .iter()
-                    .position(|&x| x == v)
-                    .unwrap();
-                SurfacePoint::at_corner(f, c)
-            })
-            .collect(),
-    };
+    let noisy = fixtures::ring_noise(gt, tgt, 2, 3);
     let e_noisy = mean_err(&noisy, gt, tgt);
     let noisy_map = PointwiseMap::Precise(noisy.clone());
     let r = denoise(&s.p, &noisy_map, &DndOptions::default().with_k(30, 20)).unwrap();

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use faer::Mat;
 use noniso_mesh::fixtures::{self, FixturePair};
-use noniso_mesh::{PointwiseMap, PreciseMap, SurfacePoint, TriMesh};
+use noniso_mesh::{PointwiseMap, PreciseMap, TriMesh};
 use noniso_refine::dnd::{DndOptions, denoise};
 use noniso_refine::rhm::{BetaSchedule, RhmOptions, RhmProblem, RhmSolver, RhmStart, rhm};
 use noniso_refine::{Init, PairProblem, Shape, Side};
@@ -59,28 +59,7 @@ fn round_trip(p12: &PreciseMap, p21: &PreciseMap, src: &TriMesh, tgt: &TriMesh) 
 
 /// The ground truth moved to a random vertex of the 2-ring around its nearest vertex.
 fn ring_noise(gt: &PreciseMap, tgt: &TriMesh, seed: u64) -> PreciseMap {
-    let mut rng = SmallRng::seed_from_u64(seed);
-    let nb = tgt.vertex_neighbors();
-    let vf = tgt.vertex_faces();
-    PreciseMap {
-        points: gt
-            .points
-            .iter()
-            .map(|p| {
-                let mut v = p.nearest_corner_vertex(tgt);
-                for _ in 0..2 {
-                    let n = nb.of(v as usize);
-                    v = n[rng.random_range(0..n.len())];
-                }
-                let f = vf.of(v as usize)[0];
-                let c = tgt.faces()[f as usize]
-                    .iter()
-                    .position(|&x| x == v)
-                    .unwrap();
-                SurfacePoint::at_corner(f, c)
-            })
-            .collect(),
-    }
+    fixtures::ring_noise(gt, tgt, 2, seed)
 }
 
 fn small_embedding() -> EmbeddingOptions {
