@@ -168,6 +168,33 @@ pub fn flat_disk(rings: usize) -> TriMesh {
     TriMesh::from_parts(v.iter().map(|p| [p[0], p[1], 0.0]).collect(), f)
 }
 
+/// Flat rectangle [0, w] × [0, h] in the z = 0 plane, an `nx` × `ny` grid of cells, each cut
+/// into two triangles along alternating diagonals (no preferred shear direction), normals +z.
+pub fn rectangle(w: f64, h: f64, nx: usize, ny: usize) -> TriMesh {
+    assert!(nx >= 1 && ny >= 1, "rectangle needs at least one cell");
+    let mut v = Vec::with_capacity((nx + 1) * (ny + 1));
+    for j in 0..=ny {
+        for i in 0..=nx {
+            v.push([w * i as f64 / nx as f64, h * j as f64 / ny as f64, 0.0]);
+        }
+    }
+    let id = |i: usize, j: usize| (j * (nx + 1) + i) as u32;
+    let mut f = Vec::with_capacity(2 * nx * ny);
+    for j in 0..ny {
+        for i in 0..nx {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            if (i + j) % 2 == 0 {
+                f.push([a, b, c]);
+                f.push([a, c, d]);
+            } else {
+                f.push([a, b, d]);
+                f.push([b, c, d]);
+            }
+        }
+    }
+    TriMesh::from_parts(v, f)
+}
+
 /// Planar disk parameter domain: positions in the unit disk and faces.
 fn disk_param(rings: usize) -> (Vec<[f64; 2]>, Vec<[u32; 3]>) {
     assert!(rings >= 1, "disk needs at least one ring");

@@ -12,7 +12,10 @@
 //!   consistency variant;
 //! - [`rhm`]: reversible harmonic maps (chapter 3, Ezuz, Solomon & Ben-Chen 2019): geodesic
 //!   Dirichlet and reversibility energies in R^8 embeddings, half-quadratic splitting, block
-//!   coordinate descent.
+//!   coordinate descent;
+//! - [`elastic`]: elastic correspondence (chapter 4, Ezuz, Heeren, Azencot, Rumpf & Ben-Chen
+//!   2019): thin-shell membrane and cosine bending energies of a deformation projected onto
+//!   the target, alternating exact projections in R^6 and L-BFGS steps.
 //!
 //! The functional-map conversions, the two nearest-neighbour recoveries, the Procrustes step
 //! and the ICP / ZoomOut loops live once in `noniso_spectral::fmap`; DND plugs its precise
@@ -31,6 +34,7 @@
 //! ```
 
 pub mod dnd;
+pub mod elastic;
 pub mod error;
 pub mod history;
 pub mod problem;

@@ -1,0 +1,416 @@
+//! The thin-shell deformation energies of §4.3, evaluated on a fixed reference mesh and
+//! deformed vertex positions (flat `[x0, y0, z0, x1, …]`, one triple per reference vertex),
+//! each with its analytic gradient (checked against central differences in the tests):
+//! - the non-linear membrane energy (4.7), Σ_t â_t W(G_t) with G_t = ĝ_t⁻¹ g_t and
+//!   W(A) = μ/2 tr A + λ/4 det A − (μ/2 + λ/4) log det A − μ − λ/4, where log x is replaced
+//!   below ε by its tangent log ε + (x − ε)/ε (§4.4.2), so W stays finite and C¹ for
+//!   degenerate and flipped faces;
+//! - the cosine bending energy (4.9), Σ_e (cos θ̂_e − cos θ_e)² l̂_e² / d̂_e, over the
+//!   admissible edges (both adjacent faces non-degenerate, §4.4.2 "Masking edge sets");
+//! - the Discrete Shells bending energy (4.8), Σ_e (θ̂_e − θ_e)² l̂_e² / d̂_e (for fig4.6).
+//!
+//! `TriMesh` is immutable and validated; the deformed positions change at every step, so
+//! the reference quantities (areas, cotangents, flaps, weights) are computed once here.
+
+use noniso_mesh::TriMesh;
+
+use crate::error::{RefineError, Result};
+
+/// Material constants of W (4.7) and the ε of its log extension.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// μ (Lamé). Default 1 (every experiment of ch. 4).
+    pub mu: f64,
+    /// λ (Lamé). Default 1.
+    pub lambda: f64,
+    /// ε below which log det G is replaced by its tangent (§4.4.2; the value is not given:
+    /// ours is 1e-4, an area ratio of 1e-2).
+    pub log_eps: f64,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            mu: 1.0,
+            lambda: 1.0,
+            log_eps: 1e-4,
+        }
+    }
+}
+
+impl Material {
+    /// W(A) from tr A and det A (4.7), with the log extension.
+    pub fn w(&self, tr: f64, det: f64) -> f64 {
+        let (mu, la, eps) = (self.mu, self.lambda, self.log_eps);
+        let log = if det >= eps {
+            det.ln()
+        } else {
+            eps.ln() + (det - eps) / eps
+        };
+        mu / 2.0 * tr + la / 4.0 * det - (mu / 2.0 + la / 4.0) * log - mu - la / 4.0
+    }
+
+    /// ∂W/∂det at det.
+    fn dw_ddet(&self, det: f64) -> f64 {
+        self.lambda / 4.0 - (self.mu / 2.0 + self.lambda / 4.0) / det.max(self.log_eps)
+    }
+}
+
+/// Which bending energy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Bending {
+    /// (4.9): (cos θ̂ − cos θ)², periodic and continuous (the thesis' choice).
+    #[default]
+    Cosine,
+    /// (4.8) Discrete Shells: (θ̂ − θ)², discontinuous where faces pass through each other.
+    DiscreteShells,
+}
+
+/// The weight d̂_e of an edge's bending term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BendingWeight {
+    /// d̂_e = (â_t + â_t′)/3, as printed in §4.3.2.
+    #[default]
+    Thesis,
+    /// d̂_e = â_t + â_t′, the weight of the public GOAST code (its periodic bending energy
+    /// cites this paper): the thesis energy divided by 3.
+    Goast,
+}
+
+/// An interior edge e = (i, j) with its two faces t_k = (i, j, k) and t_l = (j, i, l), in the
+/// orientation of the mesh.
+#[derive(Debug, Clone, Copy)]
+struct Flap {
+    /// i, j, k, l.
+    v: [u32; 4],
+    /// t_k, t_l.
+    faces: [u32; 2],
+    /// l̂_e² / d̂_e.
+    weight: f64,
+    /// cos θ̂_e.
+    cos_ref: f64,
+    /// θ̂_e.
+    theta_ref: f64,
+}
+
+/// The reference state of one mesh: what (4.7)–(4.9) need of the undeformed surface.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    faces: Vec<[u32; 3]>,
+    n: usize,
+    /// â_t.
+    area: Vec<f64>,
+    /// cot θ̂ at the three corners.
+    cot: Vec<[f64; 3]>,
+    /// |N̂_t|² = 4 â_t².
+    n2: Vec<f64>,
+    flaps: Vec<Flap>,
+    /// Lumped (barycentric) vertex areas, the norm (4.3).
+    mass: Vec<f64>,
+}
+
+type V3 = [f64; 3];
+
+#[inline]
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline]
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline]
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+#[inline]
+fn scale(s: f64, a: V3) -> V3 {
+    [s * a[0], s * a[1], s * a[2]]
+}
+#[inline]
+fn at(x: &[f64], v: u32) -> V3 {
+    let i = 3 * v as usize;
+    [x[i], x[i + 1], x[i + 2]]
+}
+#[inline]
+fn add_to(g: &mut [f64], v: u32, s: f64, a: V3) {
+    let i = 3 * v as usize;
+    g[i] += s * a[0];
+    g[i + 1] += s * a[1];
+    g[i + 2] += s * a[2];
+}
+
+/// Flattens vertex positions.
+pub fn flatten(v: &[[f64; 3]]) -> Vec<f64> {
+    v.iter().flat_map(|p| p.iter().copied()).collect()
+}
+
+/// Groups flat positions into triples.
+pub fn unflatten(x: &[f64]) -> Vec<[f64; 3]> {
+    x.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+/// The dihedral angle θ at the flap and cos θ, from unit normals oriented alike (θ = 0 on a
+/// flat flap; GOAST's sign: lifting x_k along n_k gives θ < 0). None when a face is degenerate.
+fn dihedral(xi: V3, xj: V3, xk: V3, xl: V3) -> Option<(f64, f64)> {
+    let nk = cross(sub(xj, xi), sub(xk, xi));
+    let nl = cross(sub(xi, xj), sub(xl, xj));
+    let (ak, al) = (dot(nk, nk).sqrt(), dot(nl, nl).sqrt());
+    if !(ak > 0.0 && al > 0.0) {
+        return None;
+    }
+    let (nk, nl) = (scale(1.0 / ak, nk), scale(1.0 / al, nl));
+    let e = sub(xj, xi);
+    let le = dot(e, e).sqrt();
+    let c = dot(nk, nl);
+    let s = dot(cross(nk, nl), e) / le;
+    Some((s.atan2(c), c))
+}
+
+impl Reference {
+    /// The reference quantities of `mesh` at `scale` × its positions (scale 1 for the mesh as
+    /// it is), with the bending weight convention `weight`.
+    ///
+    /// # Errors
+    /// `DegenerateReference` naming a face of zero area (the membrane energy divides by â).
+    pub fn new(mesh: &TriMesh, weight: BendingWeight) -> Result<Self> {
+        let x = flatten(mesh.vertices());
+        let faces = mesh.faces().to_vec();
+        let mut area = Vec::with_capacity(faces.len());
+        let mut cot = Vec::with_capacity(faces.len());
+        let mut n2 = Vec::with_capacity(faces.len());
+        for (fi, f) in faces.iter().enumerate() {
+            let p = [at(&x, f[0]), at(&x, f[1]), at(&x, f[2])];
+            let nn = cross(sub(p[1], p[0]), sub(p[2], p[0]));
+            let nn2 = dot(nn, nn);
+            let a = 0.5 * nn2.sqrt();
+            if !(a > 0.0 && a.is_finite()) {
+                return Err(RefineError::DegenerateReference { face: fi, area: a });
+            }
+            let e = [sub(p[2], p[1]), sub(p[0], p[2]), sub(p[1], p[0])];
+            let mut c = [0.0; 3];
+            for q in 0..3 {
+                c[q] = -dot(e[(q + 1) % 3], e[(q + 2) % 3]) / (2.0 * a);
+            }
+            area.push(a);
+            cot.push(c);
+            n2.push(nn2);
+        }
+        // Interior edges: the face holding i → j and the one holding j → i.
+        let mut half: std::collections::HashMap<(u32, u32), (u32, u32)> =
+            std::collections::HashMap::with_capacity(faces.len() * 3);
+        for (fi, f) in faces.iter().enumerate() {
+            for q in 0..3 {
+                half.insert((f[q], f[(q + 1) % 3]), (fi as u32, f[(q + 2) % 3]));
+            }
+        }
+        let mut flaps = Vec::new();
+        for (fi, f) in faces.iter().enumerate() {
+            for q in 0..3 {
+                let (i, j, k) = (f[q], f[(q + 1) % 3], f[(q + 2) % 3]);
+                if i > j {
+                    continue;
+                }
+                let Some(&(g, l)) = half.get(&(j, i)) else {
+                    continue;
+                };
+                let (xi, xj) = (at(&x, i), at(&x, j));
+                let le2 = dot(sub(xj, xi), sub(xj, xi));
+                let d = match weight {
+                    BendingWeight::Thesis => (area[fi] + area[g as usize]) / 3.0,
+                    BendingWeight::Goast => area[fi] + area[g as usize],
+                };
+                let (theta, c) = dihedral(xi, xj, at(&x, k), at(&x, l)).unwrap_or((0.0, 1.0));
+                flaps.push(Flap {
+                    v: [i, j, k, l],
+                    faces: [fi as u32, g],
+                    weight: le2 / d,
+                    cos_ref: c,
+                    theta_ref: theta,
+                });
+            }
+        }
+        Ok(Self {
+            faces,
+            n: mesh.n_vertices(),
+            area,
+            cot,
+            n2,
+            flaps,
+            mass: mesh.vertex_dual_areas().to_vec(),
+        })
+    }
+
+    /// Vertices.
+    pub fn n_vertices(&self) -> usize {
+        self.n
+    }
+
+    /// Interior edges (bending terms).
+    pub fn n_flaps(&self) -> usize {
+        self.flaps.len()
+    }
+
+    /// Faces.
+    pub fn faces(&self) -> &[[u32; 3]] {
+        &self.faces
+    }
+
+    /// The lumped vertex areas (the diagonal of A in (4.3)).
+    pub fn mass(&self) -> &[f64] {
+        &self.mass
+    }
+
+    /// Reference face areas â_t.
+    pub fn face_areas(&self) -> &[f64] {
+        &self.area
+    }
+
+    /// The membrane energy W_mem (4.7) at positions `x`, adding its gradient into `grad`
+    /// (scaled by `s`) when given.
+    pub fn membrane(&self, m: &Material, x: &[f64], grad: Option<(&mut [f64], f64)>) -> f64 {
+        let mu = m.mu;
+        let mut e = 0.0;
+        let mut grad = grad;
+        for (t, f) in self.faces.iter().enumerate() {
+            let p = [at(x, f[0]), at(x, f[1]), at(x, f[2])];
+            let a = self.area[t];
+            let c = self.cot[t];
+            let ed = [sub(p[2], p[1]), sub(p[0], p[2]), sub(p[1], p[0])];
+            let tr = (c[0] * dot(ed[0], ed[0]) + c[1] * dot(ed[1], ed[1]) + c[2] * dot(ed[2], ed[2]))
+                / (2.0 * a);
+            let nn = cross(ed[2], scale(-1.0, ed[1]));
+            let det = dot(nn, nn) / self.n2[t];
+            e += a * m.w(tr, det);
+            if let Some((g, s)) = grad.as_mut() {
+                let cd = m.dw_ddet(det) / (2.0 * a);
+                for q in 0..3 {
+                    let (q1, q2) = ((q + 1) % 3, (q + 2) % 3);
+                    let mut v = scale(c[q1] * mu / 2.0, sub(p[q], p[q2]));
+                    let w = scale(c[q2] * mu / 2.0, sub(p[q], p[q1]));
+                    let u = scale(cd, cross(nn, ed[q]));
+                    for d in 0..3 {
+                        v[d] += w[d] + u[d];
+                    }
+                    add_to(g, f[q], *s, v);
+                }
+            }
+        }
+        e
+    }
+
+    /// Which interior edges are admissible at `x` (§4.4.2): both adjacent faces have an area
+    /// of at least `rel` × their reference area, and a finite normal.
+    pub fn admissible(&self, x: &[f64], rel: f64) -> Vec<bool> {
+        let ok: Vec<bool> = self
+            .faces
+            .iter()
+            .enumerate()
+            .map(|(t, f)| {
+                let nn = cross(
+                    sub(at(x, f[1]), at(x, f[0])),
+                    sub(at(x, f[2]), at(x, f[0])),
+                );
+                let a = 0.5 * dot(nn, nn).sqrt();
+                a.is_finite() && a >= rel * self.area[t] && a > 0.0
+            })
+            .collect();
+        self.flaps
+            .iter()
+            .map(|fl| ok[fl.faces[0] as usize] && ok[fl.faces[1] as usize])
+            .collect()
+    }
+
+    /// The bending energy (`kind`) over the flaps with `mask[e]` true (all when `mask` is
+    /// None; a flap with a degenerate face is skipped then), adding its gradient × `s` into
+    /// `grad` when given.
+    pub fn bending(
+        &self,
+        kind: Bending,
+        x: &[f64],
+        mask: Option<&[bool]>,
+        grad: Option<(&mut [f64], f64)>,
+    ) -> f64 {
+        let mut e = 0.0;
+        let mut grad = grad;
+        for (idx, fl) in self.flaps.iter().enumerate() {
+            if let Some(m) = mask
+                && !m[idx]
+            {
+                continue;
+            }
+            let [i, j, k, l] = fl.v;
+            let (xi, xj, xk, xl) = (at(x, i), at(x, j), at(x, k), at(x, l));
+            let nk = cross(sub(xj, xi), sub(xk, xi));
+            let nl = cross(sub(xi, xj), sub(xl, xj));
+            let (lk, ll) = (dot(nk, nk).sqrt(), dot(nl, nl).sqrt());
+            if !(lk > 0.0 && ll > 0.0 && lk.is_finite() && ll.is_finite()) {
+                continue;
+            }
+            let (nk, nl) = (scale(1.0 / lk, nk), scale(1.0 / ll, nl));
+            match kind {
+                Bending::Cosine => {
+                    let c = dot(nk, nl);
+                    let r = fl.cos_ref - c;
+                    e += fl.weight * r * r;
+                    if let Some((g, s)) = grad.as_mut() {
+                        // ∂ w (ĉ − c)² = −2 w (ĉ − c) ∂c; ∂⟨n, v⟩/∂x_q = (x_{q+1} − x_{q+2}) × (I − nnᵀ) v / |N|
+                        // for the triangle (a, b, c) in cyclic order.
+                        let f = -2.0 * fl.weight * r * *s;
+                        let wk = scale(1.0 / lk, sub(nl, scale(dot(nk, nl), nk)));
+                        let wl = scale(1.0 / ll, sub(nk, scale(dot(nk, nl), nl)));
+                        // t_k = (i, j, k)
+                        add_to(g, i, f, cross(sub(xj, xk), wk));
+                        add_to(g, j, f, cross(sub(xk, xi), wk));
+                        add_to(g, k, f, cross(sub(xi, xj), wk));
+                        // t_l = (j, i, l)
+                        add_to(g, j, f, cross(sub(xi, xl), wl));
+                        add_to(g, i, f, cross(sub(xl, xj), wl));
+                        add_to(g, l, f, cross(sub(xj, xi), wl));
+                    }
+                }
+                Bending::DiscreteShells => {
+                    let ev = sub(xj, xi);
+                    let le2 = dot(ev, ev);
+                    let le = le2.sqrt();
+                    let theta = (dot(cross(nk, nl), ev) / le).atan2(dot(nk, nl));
+                    let r = fl.theta_ref - theta;
+                    e += fl.weight * r * r;
+                    if let Some((g, s)) = grad.as_mut() {
+                        let f = -2.0 * fl.weight * r * *s;
+                        // |N| = 2A.
+                        let gk = scale(-le / lk, nk);
+                        let gl = scale(-le / ll, nl);
+                        let gi = {
+                            let a = dot(sub(xk, xj), ev) / le2;
+                            let b = dot(sub(xl, xj), ev) / le2;
+                            [
+                                a * gk[0] + b * gl[0],
+                                a * gk[1] + b * gl[1],
+                                a * gk[2] + b * gl[2],
+                            ]
+                        };
+                        let gj = {
+                            let a = dot(sub(xi, xk), ev) / le2;
+                            let b = dot(sub(xi, xl), ev) / le2;
+                            [
+                                a * gk[0] + b * gl[0],
+                                a * gk[1] + b * gl[1],
+                                a * gk[2] + b * gl[2],
+                            ]
+                        };
+                        add_to(g, i, f, gi);
+                        add_to(g, j, f, gj);
+                        add_to(g, k, f, gk);
+                        add_to(g, l, f, gl);
+                    }
+                }
+            }
+        }
+        e
+    }
+}

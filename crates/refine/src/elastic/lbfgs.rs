@@ -1,0 +1,417 @@
+//! A lean L-BFGS with a strong-Wolfe line search (Nocedal & Wright, Alg. 7.4 for the
+//! two-loop recursion, Alg. 3.5/3.6 for bracketing and zoom with safeguarded cubic
+//! interpolation), for the V-steps of Alg. 4.1.
+//!
+//! The thesis used BFGS with Armijo backtracking (ε = 1e-8, at most 50 iterations, §4.4.2).
+//! The curvature condition of a Wolfe search keeps every accepted pair with sᵀy > 0, so the
+//! inverse-Hessian model stays positive definite; Armijo-only backtracking does not, and was
+//! seen to stall L-BFGS (issue of this method). Every accepted step lowers the objective, so
+//! a V-step never raises the energy.
+
+use std::time::Instant;
+
+/// What the minimizer needs of an objective.
+pub(crate) trait Objective {
+    /// f(x), writing ∇f(x) into `g` (overwritten).
+    fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64;
+    /// Called after every accepted step; returns true when the objective changed (the
+    /// admissible edge set of the bending energy), so f and ∇f are re-evaluated at x.
+    fn accepted(&mut self, _x: &[f64]) -> bool {
+        false
+    }
+}
+
+/// Options of [`minimize`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LbfgsOptions {
+    /// Pairs (s, y) kept. Default 20.
+    pub memory: usize,
+    /// Iterations at most. Default 50 (§4.4.2).
+    pub max_iterations: usize,
+    /// Stop when ‖∇f‖₂ ≤ this. Default 1e-8 (§4.4.2's ε).
+    pub grad_tol: f64,
+    /// Sufficient decrease c1. Default 1e-4.
+    pub c1: f64,
+    /// Curvature c2 (strong Wolfe). Default 0.9.
+    pub c2: f64,
+    /// Objective evaluations per line search at most. Default 20.
+    pub max_line_evals: usize,
+}
+
+impl Default for LbfgsOptions {
+    fn default() -> Self {
+        Self {
+            memory: 20,
+            max_iterations: 50,
+            grad_tol: 1e-8,
+            c1: 1e-4,
+            c2: 0.9,
+            max_line_evals: 20,
+        }
+    }
+}
+
+/// Why the minimizer stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LbfgsStop {
+    /// ‖∇f‖ ≤ grad_tol.
+    Gradient,
+    /// max_iterations reached.
+    Iterations,
+    /// No step along the search direction (even steepest descent) lowered f.
+    LineSearch,
+}
+
+/// Report of one minimization.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LbfgsReport {
+    /// Accepted steps.
+    pub iterations: usize,
+    /// Objective evaluations (with gradient).
+    pub evaluations: usize,
+    /// f at the start.
+    pub f0: f64,
+    /// f at the end.
+    pub f: f64,
+    /// ‖∇f‖ at the end.
+    pub grad_norm: f64,
+    /// Why it stopped.
+    pub stop: LbfgsStop,
+    /// Seconds inside the objective.
+    pub eval_s: f64,
+    /// Seconds in total.
+    pub total_s: f64,
+}
+
+fn dotp(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+struct Counted<'a, O: Objective> {
+    obj: &'a mut O,
+    evals: usize,
+    eval_s: f64,
+}
+
+impl<O: Objective> Counted<'_, O> {
+    fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+        let t = Instant::now();
+        let f = self.obj.eval(x, g);
+        self.eval_s += t.elapsed().as_secs_f64();
+        self.evals += 1;
+        if f.is_finite() { f } else { f64::INFINITY }
+    }
+}
+
+/// Minimizer of the cubic through (a, fa, da), (b, fb, db), safeguarded into the middle 80 % of
+/// the interval (falls back to bisection).
+fn cubic(a: f64, fa: f64, da: f64, b: f64, fb: f64, db: f64) -> f64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    let w = hi - lo;
+    let d1 = da + db - 3.0 * (fa - fb) / (a - b);
+    let disc = d1 * d1 - da * db;
+    let mid = 0.5 * (a + b);
+    if !disc.is_finite() || disc < 0.0 || !fb.is_finite() {
+        return mid;
+    }
+    let d2 = (b - a).signum() * disc.sqrt();
+    let t = b - (b - a) * (db + d2 - d1) / (db - da + 2.0 * d2);
+    if t.is_finite() && t > lo + 0.1 * w && t < hi - 0.1 * w {
+        t
+    } else {
+        mid
+    }
+}
+
+/// A point of the line search: step, f, directional derivative.
+#[derive(Clone, Copy)]
+struct Pt {
+    a: f64,
+    f: f64,
+    d: f64,
+}
+
+/// Minimizes `obj` from `x` (overwritten with the result).
+pub(crate) fn minimize<O: Objective>(obj: &mut O, x: &mut [f64], o: &LbfgsOptions) -> LbfgsReport {
+    let t0 = Instant::now();
+    let n = x.len();
+    let mut c = Counted {
+        obj,
+        evals: 0,
+        eval_s: 0.0,
+    };
+    let mut g = vec![0.0; n];
+    let mut f = c.eval(x, &mut g);
+    let f0 = f;
+    let mut s_hist: Vec<Vec<f64>> = Vec::new();
+    let mut y_hist: Vec<Vec<f64>> = Vec::new();
+    let mut rho: Vec<f64> = Vec::new();
+    let mut d = vec![0.0; n];
+    let mut xt = vec![0.0; n];
+    let mut gt = vec![0.0; n];
+    let mut iterations = 0;
+    let mut stop = LbfgsStop::Iterations;
+    let mut alpha_buf = vec![0.0; o.memory.max(1)];
+    while iterations < o.max_iterations {
+        let gn = dotp(&g, &g).sqrt();
+        if gn <= o.grad_tol || !f.is_finite() {
+            stop = LbfgsStop::Gradient;
+            break;
+        }
+        // Two-loop recursion: d = −H ∇f.
+        d.copy_from_slice(&g);
+        let m = s_hist.len();
+        for i in (0..m).rev() {
+            let a = rho[i] * dotp(&s_hist[i], &d);
+            alpha_buf[i] = a;
+            for (dj, yj) in d.iter_mut().zip(&y_hist[i]) {
+                *dj -= a * yj;
+            }
+        }
+        let h0 = if m > 0 {
+            dotp(&s_hist[m - 1], &y_hist[m - 1]) / dotp(&y_hist[m - 1], &y_hist[m - 1])
+        } else {
+            // First step: a step of length ~1/‖∇f‖ × |f| or 1 unit, whichever smaller.
+            (1.0 / gn).min(f.abs().max(1e-12) / (gn * gn))
+        };
+        for dj in d.iter_mut() {
+            *dj *= h0;
+        }
+        for i in 0..m {
+            let b = rho[i] * dotp(&y_hist[i], &d);
+            for (dj, sj) in d.iter_mut().zip(&s_hist[i]) {
+                *dj += (alpha_buf[i] - b) * sj;
+            }
+        }
+        for dj in d.iter_mut() {
+            *dj = -*dj;
+        }
+        let mut dphi0 = dotp(&g, &d);
+        if !(dphi0 < 0.0) {
+            // Not a descent direction (a stale memory): restart with steepest descent.
+            s_hist.clear();
+            y_hist.clear();
+            rho.clear();
+            let h = (1.0 / gn).min(f.abs().max(1e-12) / (gn * gn));
+            for (dj, gj) in d.iter_mut().zip(&g) {
+                *dj = -h * gj;
+            }
+            dphi0 = dotp(&g, &d);
+        }
+        let found = line_search(&mut c, x, f, &d, dphi0, o, &mut xt, &mut gt);
+        let Some(ft) = found else {
+            if s_hist.is_empty() {
+                stop = LbfgsStop::LineSearch;
+                break;
+            }
+            // Retry once from steepest descent.
+            s_hist.clear();
+            y_hist.clear();
+            rho.clear();
+            continue;
+        };
+        // s = xt − x, y = gt − g.
+        let s: Vec<f64> = xt.iter().zip(x.iter()).map(|(a, b)| a - b).collect();
+        let y: Vec<f64> = gt.iter().zip(&g).map(|(a, b)| a - b).collect();
+        let sy = dotp(&s, &y);
+        x.copy_from_slice(&xt);
+        g.copy_from_slice(&gt);
+        f = ft;
+        iterations += 1;
+        if sy > 1e-16 * dotp(&y, &y).max(f64::MIN_POSITIVE) {
+            if s_hist.len() == o.memory {
+                s_hist.remove(0);
+                y_hist.remove(0);
+                rho.remove(0);
+            }
+            rho.push(1.0 / sy);
+            s_hist.push(s);
+            y_hist.push(y);
+        }
+        if c.obj.accepted(x) {
+            f = c.eval(x, &mut g);
+        }
+    }
+    let grad_norm = dotp(&g, &g).sqrt();
+    if stop == LbfgsStop::Iterations && grad_norm <= o.grad_tol {
+        stop = LbfgsStop::Gradient;
+    }
+    LbfgsReport {
+        iterations,
+        evaluations: c.evals,
+        f0,
+        f,
+        grad_norm,
+        stop,
+        eval_s: c.eval_s,
+        total_s: t0.elapsed().as_secs_f64(),
+    }
+}
+
+fn probe<O: Objective>(
+    c: &mut Counted<'_, O>,
+    x: &[f64],
+    d: &[f64],
+    a: f64,
+    xt: &mut [f64],
+    gt: &mut [f64],
+) -> Pt {
+    for ((t, xi), di) in xt.iter_mut().zip(x).zip(d) {
+        *t = xi + a * di;
+    }
+    let f = c.eval(xt, gt);
+    Pt {
+        a,
+        f,
+        d: if f.is_finite() { dotp(gt, d) } else { f64::NAN },
+    }
+}
+
+/// Strong-Wolfe line search along `d` from x; on success xt, gt hold the accepted point and
+/// its f is returned. When the evaluation budget runs out, the best point with sufficient
+/// decrease found so far is accepted; None when there is none.
+fn line_search<O: Objective>(
+    c: &mut Counted<'_, O>,
+    x: &[f64],
+    f0: f64,
+    d: &[f64],
+    dphi0: f64,
+    o: &LbfgsOptions,
+    xt: &mut [f64],
+    gt: &mut [f64],
+) -> Option<f64> {
+    let armijo = |p: &Pt| p.f <= f0 + o.c1 * p.a * dphi0;
+    let curvature = |p: &Pt| p.d.abs() <= -o.c2 * dphi0;
+    let mut best: Option<Pt> = None;
+    let mut last_a;
+    let mut evals = 0;
+    let mut prev = Pt {
+        a: 0.0,
+        f: f0,
+        d: dphi0,
+    };
+    let mut a = 1.0;
+    let (mut lo, mut hi);
+    loop {
+        let p = probe(c, x, d, a, xt, gt);
+        evals += 1;
+        last_a = p.a;
+        if armijo(&p) && best.is_none_or(|b| p.f < b.f) {
+            best = Some(p);
+        }
+        if !p.f.is_finite() || !armijo(&p) || (evals > 1 && p.f >= prev.f) {
+            lo = prev;
+            hi = p;
+            break;
+        }
+        if curvature(&p) {
+            return Some(p.f);
+        }
+        if p.d >= 0.0 {
+            lo = p;
+            hi = prev;
+            break;
+        }
+        if evals >= o.max_line_evals {
+            // Still descending after doubling: take the last (best) point.
+            return Some(p.f);
+        }
+        prev = p;
+        a *= 2.0;
+    }
+    // Zoom between lo (sufficient decrease, lowest f so far) and hi.
+    while evals < o.max_line_evals && (hi.a - lo.a).abs() > 1e-14 * lo.a.abs().max(hi.a.abs()) {
+        let at = if hi.f.is_finite() && hi.d.is_finite() {
+            cubic(lo.a, lo.f, lo.d, hi.a, hi.f, hi.d)
+        } else {
+            // A non-finite end: shrink towards lo.
+            lo.a + 0.25 * (hi.a - lo.a)
+        };
+        let p = probe(c, x, d, at, xt, gt);
+        evals += 1;
+        last_a = p.a;
+        if armijo(&p) && best.is_none_or(|b| p.f < b.f) {
+            best = Some(p);
+        }
+        if !p.f.is_finite() || !armijo(&p) || p.f >= lo.f {
+            hi = p;
+        } else {
+            if curvature(&p) {
+                return Some(p.f);
+            }
+            if p.d * (hi.a - lo.a) >= 0.0 {
+                hi = lo;
+            }
+            lo = p;
+        }
+    }
+    // Budget spent: accept the best point with sufficient decrease, if any.
+    let b = best.filter(|b| b.f < f0)?;
+    if b.a != last_a {
+        return Some(probe(c, x, d, b.a, xt, gt).f);
+    }
+    Some(b.f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rosenbrock function in n dimensions.
+    struct Rosen;
+    impl Objective for Rosen {
+        fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+            let n = x.len();
+            g.iter_mut().for_each(|v| *v = 0.0);
+            let mut f = 0.0;
+            for i in 0..n - 1 {
+                let a = x[i + 1] - x[i] * x[i];
+                let b = 1.0 - x[i];
+                f += 100.0 * a * a + b * b;
+                g[i] += -400.0 * x[i] * a - 2.0 * b;
+                g[i + 1] += 200.0 * a;
+            }
+            f
+        }
+    }
+
+    #[test]
+    fn rosenbrock_converges_to_the_minimum() {
+        let mut x = vec![-1.2, 1.0, -1.2, 1.0, -1.2, 1.0];
+        let o = LbfgsOptions {
+            max_iterations: 500,
+            ..LbfgsOptions::default()
+        };
+        let r = minimize(&mut Rosen, &mut x, &o);
+        assert_eq!(r.stop, LbfgsStop::Gradient, "{r:?}");
+        for v in &x {
+            assert!((v - 1.0).abs() < 1e-6, "{x:?}");
+        }
+        // Each accepted step lowered f; far fewer evaluations than steepest descent needs.
+        assert!(r.f < 1e-12 && r.evaluations < 400, "{r:?}");
+    }
+
+    /// A quadratic with condition number 1e4: L-BFGS must beat the 50-iteration budget that
+    /// steepest descent (≈ κ log(1/ε) iterations) cannot.
+    struct Quad(Vec<f64>);
+    impl Objective for Quad {
+        fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+            let mut f = 0.0;
+            for ((gi, xi), di) in g.iter_mut().zip(x).zip(&self.0) {
+                *gi = di * xi;
+                f += 0.5 * di * xi * xi;
+            }
+            f
+        }
+    }
+
+    #[test]
+    fn ill_conditioned_quadratic_within_the_paper_budget() {
+        let n = 100;
+        let diag: Vec<f64> = (0..n).map(|i| 10f64.powf(4.0 * i as f64 / (n - 1) as f64)).collect();
+        let mut x = vec![1.0; n];
+        let r = minimize(&mut Quad(diag), &mut x, &LbfgsOptions::default());
+        assert!(r.f < 1e-10 * r.f0, "{r:?}");
+        assert!(r.iterations <= 50);
+    }
+}
