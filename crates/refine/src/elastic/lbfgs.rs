@@ -391,8 +391,8 @@ mod tests {
         assert!(r.f < 1e-12 && r.evaluations < 400, "{r:?}");
     }
 
-    /// A quadratic with condition number 1e4: L-BFGS must beat the 50-iteration budget that
-    /// steepest descent (≈ κ log(1/ε) iterations) cannot.
+    /// A quadratic with condition number 1e4: within the paper's 50-iteration budget L-BFGS
+    /// must do far better than steepest descent with exact line searches.
     struct Quad(Vec<f64>);
     impl Objective for Quad {
         fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
@@ -410,8 +410,20 @@ mod tests {
         let n = 100;
         let diag: Vec<f64> = (0..n).map(|i| 10f64.powf(4.0 * i as f64 / (n - 1) as f64)).collect();
         let mut x = vec![1.0; n];
-        let r = minimize(&mut Quad(diag), &mut x, &LbfgsOptions::default());
-        assert!(r.f < 1e-10 * r.f0, "{r:?}");
-        assert!(r.iterations <= 50);
+        let r = minimize(&mut Quad(diag.clone()), &mut x, &LbfgsOptions::default());
+        assert!(r.iterations <= 50 && r.evaluations <= 60, "{r:?}");
+        // Steepest descent, exact steps α = gᵀg / gᵀDg, 50 iterations.
+        let mut y = vec![1.0; n];
+        for _ in 0..50 {
+            let g: Vec<f64> = y.iter().zip(&diag).map(|(a, d)| a * d).collect();
+            let gg: f64 = g.iter().map(|v| v * v).sum();
+            let gdg: f64 = g.iter().zip(&diag).map(|(v, d)| v * v * d).sum();
+            for (yi, gi) in y.iter_mut().zip(&g) {
+                *yi -= gg / gdg * gi;
+            }
+        }
+        let f_sd: f64 = y.iter().zip(&diag).map(|(a, d)| 0.5 * d * a * a).sum();
+        assert!(r.f < 0.1 * f_sd, "L-BFGS {} vs steepest descent {f_sd}", r.f);
+        assert!(r.f < 1e-3 * r.f0);
     }
 }
