@@ -2,6 +2,7 @@
 
 mod bench_dnd;
 mod bench_eigen;
+mod bench_elastic;
 mod bench_gw;
 mod bench_match;
 mod bench_mesh;
@@ -42,6 +43,7 @@ commands:
   bench gw           entropic GW vs POT (objective agreement and time)
   bench match        ZoomOut and the zoomout,dnd chain vs pyFM on a FAUST 5k pair
   bench rhm          RHM vs the NumPy RHM port (same energy, same start) on a FAUST and a TOSCA pair
+  bench elastic      elastic correspondence (ch. 4), K = 300 on a FAUST and a TOSCA 5k pair, time split and maps scored
   bench project      projection in R^k vs exhaustive search, nearest vertex and pyFM
   bench mesh         load + W + A + heat setup on single/igea.ply vs robust-laplacian/scipy
   fuzz [--seconds S] [--seed N]
@@ -72,6 +74,7 @@ fn main() -> ExitCode {
         ["bench", "project", rest @ ..] => bench_project::run(&owned(rest)),
         ["bench", "match", rest @ ..] => bench_match::run_bench(&owned(rest)),
         ["bench", "rhm", rest @ ..] => bench_rhm::run_bench(&owned(rest)),
+        ["bench", "elastic", rest @ ..] => bench_elastic::run_bench(&owned(rest)),
         ["suite", rest @ ..] => suite::run(rest),
         ["fuzz", rest @ ..] => fuzz::run(rest),
         ["repro", rest @ ..] => repro::run(rest),

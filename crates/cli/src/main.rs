@@ -7,6 +7,7 @@ mod classify;
 mod common;
 mod demo;
 mod dnd;
+mod elastic;
 mod eval;
 mod fmap;
 mod gw;
@@ -47,6 +48,8 @@ enum Command {
     Match(matching::Args),
     /// RHM: reversible harmonic maps in both directions (thesis ch. 3).
     Rhm(rhm::Args),
+    /// Elastic correspondence from a pair of initial maps (thesis ch. 4).
+    Elastic(elastic::Args),
     /// The pipeline over a collection of pairs (resumable, shardable, parallel); `batch merge`
     /// joins the result tables of shards.
     Batch(batch::Args),
@@ -93,6 +96,7 @@ fn main() -> ExitCode {
         Command::Match(a) => matching::run_match(a),
         Command::Batch(a) => batch::run(a),
         Command::Rhm(a) => rhm::run(a),
+        Command::Elastic(a) => elastic::run(a),
         Command::Eval(a) => eval::run_eval(a),
         Command::Render(a) => eval::run_render(a),
         Command::Gw(a) => gw::run(a),

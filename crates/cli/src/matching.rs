@@ -55,7 +55,8 @@ pub struct Args {
     /// The landmark or vertex-map file is 1-based (the published .map files, except BIM's).
     #[arg(long)]
     pub one_based: bool,
-    /// Methods to chain, comma-separated: zoomout, dnd, icp, rhm (joint in both directions).
+    /// Methods to chain, comma-separated: zoomout, dnd, icp, rhm, elastic (rhm and elastic
+    /// are joint in both directions; e.g. zoomout,rhm,elastic).
     #[arg(long, default_value = "zoomout,dnd")]
     pub method: String,
     /// Final ZoomOut size k.
@@ -89,6 +90,17 @@ pub struct Args {
     /// precise).
     #[arg(long, default_value_t = 0)]
     pub rhm_fast_start: usize,
+    /// Outer iterations K of the `elastic` method (Alg. 4.1).
+    #[arg(long, default_value_t = 300)]
+    pub elastic_iterations: usize,
+    /// η of the `elastic` method: 0.1 strongly non-isometric, 0.01 FAUST intra, 0.001 FAUST
+    /// inter, 0.002 otherwise (§4.5).
+    #[arg(long, default_value_t = 0.002)]
+    pub elastic_eta: f64,
+    /// The injective model E_inj (4.4) for the `elastic` method (the reverse map is then left
+    /// as the stage before it gave it).
+    #[arg(long)]
+    pub elastic_injective: bool,
     #[command(flatten)]
     pub bases: BasisFlags,
     /// Output map M1 → M2: a precise map when the last method gives one, else a vertex map;
@@ -192,6 +204,14 @@ pub fn run_match(a: Args) -> Result<ExitCode, CliError> {
         .rhm
         .with_iterations(a.rhm_iterations)
         .with_fast_start(a.rhm_fast_start);
+    opts.elastic = opts
+        .elastic
+        .clone()
+        .with_iterations(a.elastic_iterations)
+        .with_eta(a.elastic_eta);
+    if a.elastic_injective {
+        opts.elastic.model = noniso_refine::elastic::Model::Injective;
+    }
     opts.reverse = a.reverse_output.is_some();
     let init = if let Some(l) = &a.landmarks {
         Init::Landmarks(read_landmarks(l, a.one_based, &src, &tgt)?)
@@ -249,6 +269,23 @@ pub fn run_match(a: Args) -> Result<ExitCode, CliError> {
             r.report.init.kind
         );
         for s in &r.report.stages {
+            if let Some(h) = &s.elastic {
+                println!(
+                    "  {:8} both directions ({}), {} outer iterations ({}), energy {:.4e} -> {:.4e}, {:.2} s",
+                    s.method.name(),
+                    h.model,
+                    h.iterations,
+                    if h.converged {
+                        "converged"
+                    } else {
+                        "iteration limit"
+                    },
+                    h.energy_first,
+                    h.energy_last,
+                    s.seconds
+                );
+                continue;
+            }
             match &s.rhm {
                 Some(h) => println!(
                     "  {:8} both directions, {} iterations ({}), energy {:.4e} -> {:.4e}, {:.2} s (embeddings {:.2} s)",

@@ -421,3 +421,163 @@ fn rhm_writes_both_maps_and_refuses_inconsistent_inputs() {
         assert!(!d.join(f).exists(), "{f} written");
     }
 }
+
+/// `noniso elastic` from a perturbed map and its nearest-neighbour inverse: both precise maps
+/// and the deformed source are written, the map gets better, the JSON history says what each
+/// outer iteration did; mismatched inputs are refused with a clear error, and a failed run
+/// leaves an existing output untouched and no temporary file behind.
+#[test]
+fn elastic_improves_a_perturbed_map_and_refuses_mismatched_inputs() {
+    let d = dir("elastic");
+    let (s, t, _l, g) = sphere_files(&d);
+    let pair = fixtures::sphere_pair(3, 14, 28);
+    let noisy = fixtures::ring_noise(&pair.ground_truth, &pair.target, 2, 11);
+    let inv = noniso_refine::problem::nearest_inverse(
+        &noniso_mesh::PointwiseMap::Precise(noisy.clone()),
+        &pair.source,
+        &pair.target,
+    )
+    .unwrap();
+    let (p12, p21) = (d.join("start12.precise"), d.join("start21.vmap"));
+    maps::write_precise_map(&p12, &noisy, &pair.target).unwrap();
+    maps::write_vertex_map(&p21, &inv, false).unwrap();
+    let (o, r, v12) = (
+        d.join("e12.precise"),
+        d.join("e21.precise"),
+        d.join("v12.obj"),
+    );
+    let v = json(
+        &bin()
+            .arg("elastic")
+            .arg(&s)
+            .arg(&t)
+            .arg("--map")
+            .arg(&p12)
+            .arg("--reverse")
+            .arg(&p21)
+            .args(["--iterations", "40", "-o"])
+            .arg(&o)
+            .arg("--reverse-out")
+            .arg(&r)
+            .arg("--deformed-out")
+            .arg(&v12)
+            .arg("--json")
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["model"], "bijective");
+    let h = v["history"].as_array().unwrap();
+    assert!(!h.is_empty() && h.len() <= 40);
+    assert!(h[0]["forward"]["lbfgs_iterations"].as_u64().unwrap() > 0);
+    assert!(h[0]["reverse"]["membrane"].as_f64().unwrap() > 0.0);
+    assert!(v["timings"]["total_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["parameters"]["alpha"].as_f64(), Some(20.0));
+    let (before, after) = (
+        geodesic_mean(&s, &t, &p12, &g, &[]),
+        geodesic_mean(&s, &t, &o, &g, &[]),
+    );
+    assert!(after < 0.7 * before, "geodesic error {before} → {after}");
+    // The deformed source is a mesh noniso reads, with M1's connectivity.
+    let info = bin().arg("info").arg(&v12).output().unwrap();
+    assert!(info.status.success());
+    assert!(
+        String::from_utf8_lossy(&info.stdout).contains(&format!("faces {}", pair.source.n_faces()))
+    );
+    // The injective model needs no reverse map.
+    let oi = d.join("i12.precise");
+    let vi = json(
+        &bin()
+            .arg("elastic")
+            .arg(&s)
+            .arg(&t)
+            .arg("--map")
+            .arg(&p12)
+            .args(["--injective", "--iterations", "5", "--eta", "0.01", "-o"])
+            .arg(&oi)
+            .arg("--json")
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(vi["model"], "injective");
+    assert!(vi["history"][0]["reverse"].is_null());
+    // Mismatched inputs: the reverse map given as the forward one (wrong length, named), with an
+    // existing output that must survive untouched.
+    std::fs::write(d.join("keep"), "old contents").unwrap();
+    let out = bin()
+        .arg("elastic")
+        .arg(&s)
+        .arg(&t)
+        .arg("--map")
+        .arg(&r)
+        .arg("--reverse")
+        .arg(&o)
+        .arg("-o")
+        .arg(d.join("keep"))
+        .arg("--reverse-out")
+        .arg(d.join("x21"))
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && msg.contains("rows"), "{msg}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("keep")).unwrap(),
+        "old contents"
+    );
+    // The bijective model without a reverse map; an output naming an input; two outputs alike.
+    let out = bin()
+        .arg("elastic")
+        .arg(&s)
+        .arg(&t)
+        .arg("--map")
+        .arg(&p12)
+        .arg("-o")
+        .arg(d.join("y12"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = bin()
+        .arg("elastic")
+        .arg(&s)
+        .arg(&t)
+        .arg("--map")
+        .arg(&p12)
+        .arg("--reverse")
+        .arg(&p21)
+        .arg("-o")
+        .arg(&p12)
+        .arg("--reverse-out")
+        .arg(d.join("z21"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        std::fs::read_to_string(&p12)
+            .unwrap()
+            .starts_with(maps::PRECISE_HEADER)
+    );
+    let out = bin()
+        .arg("elastic")
+        .arg(&s)
+        .arg(&t)
+        .arg("--map")
+        .arg(&p12)
+        .arg("--reverse")
+        .arg(&p21)
+        .arg("-o")
+        .arg(d.join("w"))
+        .arg("--reverse-out")
+        .arg(d.join("w"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("same file"));
+    for f in ["x21", "y12", "z21", "w"] {
+        assert!(!d.join(f).exists(), "{f} written");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}

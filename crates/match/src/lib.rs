@@ -43,5 +43,8 @@ pub mod stage;
 pub use benchmark::BenchmarkPair;
 pub use error::{MatchError, Result};
 pub use options::MatchOptions;
-pub use pipeline::{InitReport, MatchReport, MatchResult, StageReport, Timings, prepare, run};
+pub use pipeline::{
+    ElasticStageReport, InitReport, MatchReport, MatchResult, RhmStageReport, StageReport, Timings,
+    prepare, run,
+};
 pub use stage::Stage;

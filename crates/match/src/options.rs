@@ -1,6 +1,7 @@
 //! Options of the pipeline: basis sizes, the ZoomOut schedule, and the options of each method.
 
 use noniso_refine::dnd::DndOptions;
+use noniso_refine::elastic::ElasticOptions;
 use noniso_refine::rhm::RhmOptions;
 use noniso_spectral::EigenOptions;
 use noniso_spectral::fmap::{AutoFmapOptions, IcpOptions, VertexRecovery};
@@ -26,6 +27,9 @@ pub struct MatchOptions {
     /// RHM (stage `rhm`). Default: the paper's (α = 5e-4, the β ramp, N = 200, 300 embedding
     /// samples).
     pub rhm: RhmOptions,
+    /// Elastic correspondence (stage `elastic`). Default: the paper's (E_bij, α = 20,
+    /// η = 0.002, β 1e3 → 2e5 over 200 of K = 300, γ = 2e4).
+    pub elastic: ElasticOptions,
     /// The descriptor-only initialization (no landmarks, no map).
     pub auto: AutoFmapOptions,
     /// Eigensolver options.
@@ -46,6 +50,7 @@ impl Default for MatchOptions {
             icp: IcpOptions::default(),
             dnd: DndOptions::default(),
             rhm: RhmOptions::default(),
+            elastic: ElasticOptions::default(),
             auto: AutoFmapOptions::default(),
             eigen: EigenOptions::default(),
             basis_k: None,

@@ -15,12 +15,17 @@
 //!   first stage, from the initialization itself (landmarks: the geodesic Voronoi start of
 //!   §3.3.2), and leaves a precise map in each direction; the reverse chain continues from
 //!   RHM's map M2 → M1.
+//! - `elastic`: elastic correspondence (thesis ch. 4), joint in both directions: from the
+//!   chain's current map and the reverse map of a joint stage before it (`zoomout,rhm,elastic`),
+//!   or the one given with `--map/--reverse` when it is the first stage, else the current
+//!   map's nearest-neighbour inverse; it leaves a precise map in each direction.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use noniso_mesh::{PointwiseMap, TriMesh};
 use noniso_refine::dnd::{self, DndResult};
+use noniso_refine::elastic::{self, ElasticStart, Model};
 use noniso_refine::history::forward_steps;
 use noniso_refine::rhm::{self, RhmOutput};
 use noniso_refine::{Init, PairProblem, ProgressFn, Shape, Side};
@@ -94,6 +99,9 @@ pub struct StageReport {
     /// RHM's alternation (stage `rhm` only; the same record in both directions).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rhm: Option<RhmStageReport>,
+    /// The elastic alternation (stage `elastic` only; the same record in both directions).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elastic: Option<ElasticStageReport>,
     /// Wall time, seconds (a joint stage counts once, in the forward chain).
     pub seconds: f64,
 }
@@ -119,6 +127,29 @@ pub struct RhmStageReport {
     pub stress_source: f64,
     /// See `stress_source`.
     pub stress_target: f64,
+}
+
+/// What the elastic alternation did (one joint run for both directions).
+#[derive(Debug, Clone, Serialize)]
+pub struct ElasticStageReport {
+    /// `bijective` or `injective`.
+    pub model: &'static str,
+    /// Outer iterations of Alg. 4.1.
+    pub iterations: usize,
+    /// Stopped at |ΔE| ≤ tol·E after the β ramp (else at K).
+    pub converged: bool,
+    /// E_bij (or E_inj) after the first and the last outer iteration.
+    pub energy_first: f64,
+    /// See `energy_first`.
+    pub energy_last: f64,
+    /// Seconds in P-steps (projections in R^6).
+    pub p_steps_s: f64,
+    /// Seconds in V-steps (L-BFGS).
+    pub v_steps_s: f64,
+    /// Of `v_steps_s`, seconds evaluating the energy and its gradient.
+    pub eval_s: f64,
+    /// Energy and gradient evaluations.
+    pub evaluations: usize,
 }
 
 /// Timings of a run, seconds.
@@ -202,7 +233,7 @@ pub fn run(
         });
     }
     init.check(p)?;
-    let joint = stages.contains(&Stage::Rhm);
+    let joint = stages.iter().any(|s| s.is_joint());
     let q = p.reversed();
     // Without `rhm` the reverse chain runs from `Init::reversed`; with it, the reverse chain
     // starts from RHM's map M2 → M1 (the stages before it would be discarded).
@@ -220,6 +251,12 @@ pub fn run(
                 rhm_start(&fwd)
             };
             rhm_stage(p, &start, &mut fwd, &mut rev, opts, progress)?;
+        } else if stage == Stage::Elastic {
+            let given21 = match init {
+                Init::Pointwise { map21, .. } if i == 0 => map21.clone(),
+                _ => None,
+            };
+            elastic_stage(p, given21, &mut fwd, &mut rev, opts, progress)?;
         } else {
             step(p, &mut fwd, stage, opts, progress)?;
             if let Some(r) = rev.as_mut() {
@@ -344,11 +381,101 @@ fn rhm_stage(
             changed_last: 0,
             faces_examined_mean: None,
             rhm: Some(details.clone()),
+            elastic: None,
             seconds: secs,
         });
         let m = PointwiseMap::Precise(map);
         chain.stage_maps.push(m.clone());
         chain.map = Some(m);
+        chain.fmap = None;
+    }
+    Ok(())
+}
+
+/// The elastic stage: from the forward chain's map and the reverse map of a joint stage before
+/// it (or the one given with the start), else the forward map's nearest-neighbour inverse.
+fn elastic_stage(
+    p: &PairProblem,
+    given21: Option<PointwiseMap>,
+    fwd: &mut Chain,
+    rev: &mut Option<Chain>,
+    opts: &MatchOptions,
+    progress: ProgressFn<'_>,
+) -> Result<()> {
+    let t = Instant::now();
+    let (m1, m2) = (p.source().mesh(), p.target().mesh());
+    let Some(map12) = fwd.map.clone() else {
+        return Err(MatchError::InvalidChain {
+            chain: "elastic".into(),
+            reason: "elastic starts from a pointwise map: give --map, or put a stage before it (e.g. zoomout,rhm,elastic)",
+        });
+    };
+    let joint_rev = rev
+        .as_ref()
+        .filter(|r| r.stages.last().is_some_and(|s| s.method.is_joint()))
+        .and_then(|r| r.map.clone());
+    let map21 = match given21.or(joint_rev) {
+        Some(m) => m,
+        None => PointwiseMap::Vertex(noniso_refine::problem::nearest_inverse(&map12, m1, m2)?),
+    };
+    let start = ElasticStart {
+        p12: map12.to_precise(m2),
+        p21: Some(map21.to_precise(m1)),
+        v12: None,
+        v21: None,
+    };
+    let r = elastic::elastic_with_progress(p, &start, &opts.elastic, progress)?;
+    let h = &r.info.history;
+    let details = ElasticStageReport {
+        model: match opts.elastic.model {
+            Model::Bijective => "bijective",
+            Model::Injective => "injective",
+        },
+        iterations: r.info.iterations,
+        converged: r.info.converged,
+        energy_first: h.first().map_or(f64::NAN, |x| x.energy),
+        energy_last: h.last().map_or(f64::NAN, |x| x.energy),
+        p_steps_s: r.info.time_p_s,
+        v_steps_s: r.info.time_v_s,
+        eval_s: r.info.time_eval_s,
+        evaluations: r.info.evaluations,
+    };
+    let seconds = t.elapsed().as_secs_f64();
+    let rev = rev.get_or_insert_with(|| Chain {
+        map: None,
+        fmap: None,
+        stage_maps: Vec::new(),
+        init: InitReport {
+            kind: "elastic",
+            k: None,
+            seconds: 0.0,
+        },
+        stages: Vec::new(),
+    });
+    // The injective model leaves M2 → M1 as it was.
+    let map21_out = r.map21.clone().map(PointwiseMap::Precise).unwrap_or(map21);
+    for (chain, map, secs) in [
+        (&mut *fwd, PointwiseMap::Precise(r.map12.clone()), seconds),
+        (rev, map21_out, 0.0),
+    ] {
+        chain.stages.push(StageReport {
+            method: Stage::Elastic,
+            input: "map",
+            output: "precise",
+            recovery: "precise",
+            k1: 0,
+            k2: 0,
+            recoveries: r.info.iterations,
+            energy_first: details.energy_first,
+            energy_last: details.energy_last,
+            changed_last: 0,
+            faces_examined_mean: None,
+            rhm: None,
+            elastic: Some(details.clone()),
+            seconds: secs,
+        });
+        chain.stage_maps.push(map.clone());
+        chain.map = Some(map);
         chain.fmap = None;
     }
     Ok(())
@@ -411,7 +538,7 @@ fn step(
             c.fmap = Some(r.fmap);
             rep
         }
-        Stage::Rhm => unreachable!("rhm runs jointly in `run`"),
+        Stage::Rhm | Stage::Elastic => unreachable!("joint stages run in `run`"),
     };
     c.stage_maps
         .push(c.map.clone().expect("every stage leaves a map"));
@@ -493,6 +620,7 @@ fn stage_report(
         changed_last: last.changed,
         faces_examined_mean,
         rhm: None,
+        elastic: None,
         seconds: t.elapsed().as_secs_f64(),
     }
 }

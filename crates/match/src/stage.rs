@@ -20,10 +20,13 @@ pub enum Stage {
     Icp,
     /// RHM (thesis ch. 3): reversible harmonic maps, joint in both directions.
     Rhm,
+    /// Elastic correspondence (thesis ch. 4), joint in both directions, from the current map
+    /// and the reverse map of a joint stage before it (else the nearest-neighbour inverse).
+    Elastic,
 }
 
 /// Names accepted by [`Stage::parse_chain`].
-pub const KNOWN: &str = "zoomout, dnd, icp, rhm";
+pub const KNOWN: &str = "zoomout, dnd, icp, rhm, elastic";
 
 impl Stage {
     /// Name in chains and reports.
@@ -33,6 +36,7 @@ impl Stage {
             Stage::Dnd => "dnd",
             Stage::Icp => "icp",
             Stage::Rhm => "rhm",
+            Stage::Elastic => "elastic",
         }
     }
 
@@ -46,6 +50,7 @@ impl Stage {
             "dnd" => Ok(Stage::Dnd),
             "icp" => Ok(Stage::Icp),
             "rhm" => Ok(Stage::Rhm),
+            "elastic" => Ok(Stage::Elastic),
             _ => Err(MatchError::UnknownMethod {
                 name: name.trim().to_string(),
                 known: KNOWN,
@@ -70,6 +75,11 @@ impl Stage {
             });
         }
         Ok(stages)
+    }
+
+    /// True for the stages that run both directions at once (`rhm`, `elastic`).
+    pub fn is_joint(self) -> bool {
+        matches!(self, Stage::Rhm | Stage::Elastic)
     }
 
     /// The chain as text (`zoomout,dnd`).

@@ -218,3 +218,60 @@ fn rhm_as_a_stage_makes_the_two_directions_reversible() {
     assert_eq!(rev["method"], "rhm");
     assert_eq!(rev["seconds"], 0.0);
 }
+
+/// Median conformal distortion (over all faces) of a map on the pair.
+fn conformal_median(map: &PointwiseMap, pair: &FixturePair) -> f64 {
+    let mp = noniso_eval::MapPoints::from_precise(&map.to_precise(&pair.target));
+    noniso_eval::conformal_distortion(
+        &pair.source,
+        &pair.target,
+        &mp,
+        &noniso_eval::DistortionOptions::default(),
+    )
+    .unwrap()
+    .median
+}
+
+/// `zoomout,elastic`: the elastic stage runs jointly from ZoomOut's map and its
+/// nearest-neighbour inverse, leaves precise maps in both directions, lowers the conformal
+/// distortion of ZoomOut's vertex map several times without raising the error, and records the
+/// alternation once.
+#[test]
+fn elastic_as_a_stage_smooths_the_map_in_both_directions() {
+    let pair = fixtures::sphere_pair(3, 14, 28);
+    let mut o = opts();
+    o.elastic = o.elastic.clone().with_iterations(40).with_beta(
+        noniso_refine::elastic::BetaSchedule::Linear {
+            start: 1e3,
+            end: 2e5,
+            ramp: 30,
+        },
+    );
+    let init = Init::Landmarks(landmarks(&pair, 12));
+    let (p, _) = prepare(&pair.source, &pair.target, &init, &o).unwrap();
+    let chain = Stage::parse_chain("zoomout,elastic").unwrap();
+    let r = run(&p, &init, &chain, &o, &mut |_| {}).unwrap();
+    let zo = &r.stage_maps[0];
+    assert!(matches!(r.map12, PointwiseMap::Precise(_)));
+    assert!(matches!(r.map21, Some(PointwiseMap::Precise(_))));
+    let (c_zo, c_el) = (
+        conformal_median(zo, &pair),
+        conformal_median(&r.map12, &pair),
+    );
+    let (e_zo, e_el) = (mean_err(zo, &pair), mean_err(&r.map12, &pair));
+    eprintln!(
+        "zoomout: error {e_zo:.4}, conformal {c_zo:.4}; elastic: error {e_el:.4}, conformal {c_el:.4}"
+    );
+    assert!(c_el < 0.5 * c_zo, "conformal {c_el} vs ZoomOut {c_zo}");
+    assert!(e_el < 1.2 * e_zo + 0.005, "error {e_el} vs ZoomOut {e_zo}");
+    let json = serde_json::to_value(&r.report).unwrap();
+    assert_eq!(json["methods"], "zoomout,elastic");
+    let st = &json["stages"][1];
+    assert_eq!(st["method"], "elastic");
+    assert_eq!(st["elastic"]["model"], "bijective");
+    assert!(st["elastic"]["evaluations"].as_u64().unwrap() > 40);
+    assert_eq!(json["reverse"][0]["kind"], "elastic");
+    // Elastic needs a pointwise start: as the first stage of an automatic chain it is refused.
+    let e = run(&p, &Init::Automatic, &[Stage::Elastic], &o, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("pointwise"), "{e}");
+}

@@ -74,7 +74,9 @@ pub enum RefineError {
         expected_cols: usize,
     },
     /// A reference mesh of the elastic energies has a face of zero area (â_t divides (4.7)).
-    #[error("the elastic reference mesh has face {face} of area {area}; the membrane energy (4.7) needs non-degenerate reference faces (mend the mesh with --repair)")]
+    #[error(
+        "the elastic reference mesh has face {face} of area {area}; the membrane energy (4.7) needs non-degenerate reference faces (mend the mesh with --repair)"
+    )]
     DegenerateReference {
         /// The face.
         face: usize,

@@ -97,7 +97,10 @@ fn membrane_gradient_matches_finite_differences() {
         ];
         0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() / r.face_areas()[0]
     };
-    assert!(det_small.powi(2) < m.log_eps, "the face is in the extension branch");
+    assert!(
+        det_small.powi(2) < m.log_eps,
+        "the face is in the extension branch"
+    );
     assert!(f(&y, None).is_finite());
     let mut z = x0.clone();
     for d in 0..3 {
@@ -107,10 +110,7 @@ fn membrane_gradient_matches_finite_differences() {
     let e = fd_error(&f, &z);
     assert!(e < 1e-6, "flipped: {e}");
     // ε = 1e-6 too.
-    let m6 = Material {
-        log_eps: 1e-6,
-        ..m
-    };
+    let m6 = Material { log_eps: 1e-6, ..m };
     let e = fd_error(&membrane_fn(&r, m6), &y);
     assert!(e < 1e-5, "degenerate, eps 1e-6: {e}");
 }
@@ -170,7 +170,10 @@ fn cosine_bending_is_periodic_where_discrete_shells_jumps() {
             at(c - 1e-3, Bending::DiscreteShells),
             at(c + 1e-3, Bending::DiscreteShells),
         );
-        assert!((c_before - c_after).abs() < 1e-2 * c_before, "{c_before} {c_after}");
+        assert!(
+            (c_before - c_after).abs() < 1e-2 * c_before,
+            "{c_before} {c_after}"
+        );
         assert!(
             (d_before - d_after).abs() > 0.5 * d_before.min(d_after),
             "{d_before} {d_after}"
@@ -202,11 +205,7 @@ fn membrane_vanishes_at_rest_and_is_never_negative_and_rigid_motions_cost_nothin
         let q = [q[0], c * q[1] - s * q[2], s * q[1] + c * q[2]];
         [q[0] + 3.0, q[1] - 2.0, q[2] + 0.5]
     };
-    let xr: Vec<f64> = mesh
-        .vertices()
-        .iter()
-        .flat_map(|p| rot(*p))
-        .collect();
+    let xr: Vec<f64> = mesh.vertices().iter().flat_map(|p| rot(*p)).collect();
     assert!(r.membrane(&m, &xr, None).abs() < 1e-10);
     for kind in [Bending::Cosine, Bending::DiscreteShells] {
         assert!(r.bending(kind, &xr, None, None).abs() < 1e-18, "{kind:?}");
@@ -241,7 +240,9 @@ fn mean_error(map: &PreciseMap, gt: &PreciseMap, target: &TriMesh) -> f64 {
     let (a, b) = (map.images(target), gt.images(target));
     a.iter()
         .zip(&b)
-        .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt())
+        .map(|(p, q)| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
         .sum::<f64>()
         / a.len() as f64
 }
@@ -292,11 +293,13 @@ fn elastic_repairs_a_perturbed_map_and_ties_both_directions() {
         mesh1: &pair.source,
         mesh2: &pair.target,
     };
-    let opts = ElasticOptions::default().with_iterations(40).with_beta(BetaSchedule::Linear {
-        start: 1e3,
-        end: 2e5,
-        ramp: 30,
-    });
+    let opts = ElasticOptions::default()
+        .with_iterations(40)
+        .with_beta(BetaSchedule::Linear {
+            start: 1e3,
+            end: 2e5,
+            ramp: 30,
+        });
     let solver = ElasticSolver::new(problem, &opts).unwrap();
     let r = solver
         .run(
@@ -331,18 +334,27 @@ fn elastic_repairs_a_perturbed_map_and_ties_both_directions() {
                     q[d] += sp.bary[k] * back_img[f[k] as usize][d];
                 }
             }
-            (0..3).map(|d| (q[d] - src[i][d]).powi(2)).sum::<f64>().sqrt()
+            (0..3)
+                .map(|d| (q[d] - src[i][d]).powi(2))
+                .sum::<f64>()
+                .sqrt()
         })
         .sum::<f64>()
         / src.len() as f64;
-    assert!(round < 2.0 * pair.source.mean_edge_length(), "round trip {round}");
+    assert!(
+        round < 2.0 * pair.source.mean_edge_length(),
+        "round trip {round}"
+    );
 }
 
 #[test]
 fn scaling_a_mesh_leaves_the_map_unchanged() {
     const ITS: usize = 2;
     let (pair, p12, p21) = sphere_start(2, 1);
-    let big = pair.source.map_vertices(|p| [3.0 * p[0], 3.0 * p[1], 3.0 * p[2]]).unwrap();
+    let big = pair
+        .source
+        .map_vertices(|p| [3.0 * p[0], 3.0 * p[1], 3.0 * p[2]])
+        .unwrap();
     let opts = ElasticOptions::default().with_iterations(ITS);
     let start = ElasticStart {
         p12,
@@ -381,7 +393,11 @@ fn scaling_a_mesh_leaves_the_map_unchanged() {
     let dv = va
         .iter()
         .zip(&vb)
-        .map(|(p, q)| (0..3).map(|k| (3.0 * p[k] - q[k]).abs()).fold(0.0, f64::max))
+        .map(|(p, q)| {
+            (0..3)
+                .map(|k| (3.0 * p[k] - q[k]).abs())
+                .fold(0.0, f64::max)
+        })
         .fold(0.0, f64::max);
     assert!(dv < 3.0 * 1e-5 * h1, "{dv}");
 }
@@ -448,8 +464,14 @@ fn rectangle_to_square_bends_out_of_plane_only_when_bending_is_cheap() {
     let (z_soft, x_soft) = z_extent(1e-2);
     let (z_stiff, x_stiff) = z_extent(1e3);
     assert!(z_soft > 0.1, "soft shell buckles: z extent {z_soft}");
-    assert!(x_soft < 1.15, "and so covers the square with little compression: {x_soft}");
-    assert!(z_stiff < 0.1 * z_soft, "stiff shell stays flat: {z_stiff} vs {z_soft}");
+    assert!(
+        x_soft < 1.15,
+        "and so covers the square with little compression: {x_soft}"
+    );
+    assert!(
+        z_stiff < 0.1 * z_soft,
+        "stiff shell stays flat: {z_stiff} vs {z_soft}"
+    );
     assert!(
         x_stiff > 1.2 && x_stiff < 1.9,
         "and is compressed in the plane instead: x extent {x_stiff}"
@@ -463,7 +485,8 @@ fn starts_that_do_not_fit_are_refused() {
         mesh1: &pair.source,
         mesh2: &pair.target,
     };
-    let solver = ElasticSolver::new(problem, &ElasticOptions::default().with_iterations(1)).unwrap();
+    let solver =
+        ElasticSolver::new(problem, &ElasticOptions::default().with_iterations(1)).unwrap();
     let no_reverse = ElasticStart {
         p12: p12.clone(),
         p21: None,

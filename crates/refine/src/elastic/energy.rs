@@ -144,6 +144,54 @@ fn add_to(g: &mut [f64], v: u32, s: f64, a: V3) {
     g[i + 2] += s * a[2];
 }
 
+/// Items per parallel chunk of an energy evaluation (below 2 chunks' worth it runs serially).
+const CHUNK: usize = 2048;
+
+/// Σ over `n` items of `f(range, grad)`, in parallel chunks; each chunk adds its gradient
+/// into a buffer of its own, and the buffers are summed into `grad` in chunk order, so the
+/// result does not depend on the scheduling.
+fn par_sum<F>(n: usize, grad: Option<(&mut [f64], f64)>, f: F) -> f64
+where
+    F: Fn(std::ops::Range<usize>, Option<(&mut [f64], f64)>) -> f64 + Sync,
+{
+    use rayon::prelude::*;
+    let threads = rayon::current_num_threads();
+    if threads < 2 || n < 2 * CHUNK {
+        return f(0..n, grad);
+    }
+    let parts = threads.min(n / CHUNK).max(2);
+    let bounds: Vec<std::ops::Range<usize>> = (0..parts)
+        .map(|i| i * n / parts..(i + 1) * n / parts)
+        .collect();
+    match grad {
+        None => bounds
+            .into_par_iter()
+            .map(|r| f(r, None))
+            .collect::<Vec<_>>()
+            .iter()
+            .sum(),
+        Some((g, s)) => {
+            let len = g.len();
+            let outs: Vec<(f64, Vec<f64>)> = bounds
+                .into_par_iter()
+                .map(|r| {
+                    let mut local = vec![0.0; len];
+                    let e = f(r, Some((&mut local, s)));
+                    (e, local)
+                })
+                .collect();
+            let mut e = 0.0;
+            for (ei, local) in outs {
+                e += ei;
+                for (gi, li) in g.iter_mut().zip(&local) {
+                    *gi += li;
+                }
+            }
+            e
+        }
+    }
+}
+
 /// Flattens vertex positions.
 pub fn flatten(v: &[[f64; 3]]) -> Vec<f64> {
     v.iter().flat_map(|p| p.iter().copied()).collect()
@@ -273,16 +321,30 @@ impl Reference {
     /// The membrane energy W_mem (4.7) at positions `x`, adding its gradient into `grad`
     /// (scaled by `s`) when given.
     pub fn membrane(&self, m: &Material, x: &[f64], grad: Option<(&mut [f64], f64)>) -> f64 {
+        par_sum(self.faces.len(), grad, |r, g| {
+            self.membrane_range(m, x, r, g)
+        })
+    }
+
+    fn membrane_range(
+        &self,
+        m: &Material,
+        x: &[f64],
+        range: std::ops::Range<usize>,
+        grad: Option<(&mut [f64], f64)>,
+    ) -> f64 {
         let mu = m.mu;
         let mut e = 0.0;
         let mut grad = grad;
-        for (t, f) in self.faces.iter().enumerate() {
+        for t in range {
+            let f = &self.faces[t];
             let p = [at(x, f[0]), at(x, f[1]), at(x, f[2])];
             let a = self.area[t];
             let c = self.cot[t];
             let ed = [sub(p[2], p[1]), sub(p[0], p[2]), sub(p[1], p[0])];
-            let tr = (c[0] * dot(ed[0], ed[0]) + c[1] * dot(ed[1], ed[1]) + c[2] * dot(ed[2], ed[2]))
-                / (2.0 * a);
+            let tr =
+                (c[0] * dot(ed[0], ed[0]) + c[1] * dot(ed[1], ed[1]) + c[2] * dot(ed[2], ed[2]))
+                    / (2.0 * a);
             let nn = cross(ed[2], scale(-1.0, ed[1]));
             let det = dot(nn, nn) / self.n2[t];
             e += a * m.w(tr, det);
@@ -311,10 +373,7 @@ impl Reference {
             .iter()
             .enumerate()
             .map(|(t, f)| {
-                let nn = cross(
-                    sub(at(x, f[1]), at(x, f[0])),
-                    sub(at(x, f[2]), at(x, f[0])),
-                );
+                let nn = cross(sub(at(x, f[1]), at(x, f[0])), sub(at(x, f[2]), at(x, f[0])));
                 let a = 0.5 * dot(nn, nn).sqrt();
                 a.is_finite() && a >= rel * self.area[t] && a > 0.0
             })
@@ -335,9 +394,23 @@ impl Reference {
         mask: Option<&[bool]>,
         grad: Option<(&mut [f64], f64)>,
     ) -> f64 {
+        par_sum(self.flaps.len(), grad, |r, g| {
+            self.bending_range(kind, x, mask, r, g)
+        })
+    }
+
+    fn bending_range(
+        &self,
+        kind: Bending,
+        x: &[f64],
+        mask: Option<&[bool]>,
+        range: std::ops::Range<usize>,
+        grad: Option<(&mut [f64], f64)>,
+    ) -> f64 {
         let mut e = 0.0;
         let mut grad = grad;
-        for (idx, fl) in self.flaps.iter().enumerate() {
+        for idx in range {
+            let fl = &self.flaps[idx];
             if let Some(m) = mask
                 && !m[idx]
             {

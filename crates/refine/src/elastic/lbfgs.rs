@@ -41,7 +41,7 @@ pub struct LbfgsOptions {
 impl Default for LbfgsOptions {
     fn default() -> Self {
         Self {
-            memory: 20,
+            memory: 10,
             max_iterations: 50,
             grad_tol: 1e-8,
             c1: 1e-4,
@@ -408,7 +408,9 @@ mod tests {
     #[test]
     fn ill_conditioned_quadratic_within_the_paper_budget() {
         let n = 100;
-        let diag: Vec<f64> = (0..n).map(|i| 10f64.powf(4.0 * i as f64 / (n - 1) as f64)).collect();
+        let diag: Vec<f64> = (0..n)
+            .map(|i| 10f64.powf(4.0 * i as f64 / (n - 1) as f64))
+            .collect();
         let mut x = vec![1.0; n];
         let r = minimize(&mut Quad(diag.clone()), &mut x, &LbfgsOptions::default());
         assert!(r.iterations <= 50 && r.evaluations <= 60, "{r:?}");
@@ -423,7 +425,11 @@ mod tests {
             }
         }
         let f_sd: f64 = y.iter().zip(&diag).map(|(a, d)| 0.5 * d * a * a).sum();
-        assert!(r.f < 0.1 * f_sd, "L-BFGS {} vs steepest descent {f_sd}", r.f);
+        assert!(
+            r.f < 0.1 * f_sd,
+            "L-BFGS {} vs steepest descent {f_sd}",
+            r.f
+        );
         assert!(r.f < 1e-3 * r.f0);
     }
 }

@@ -52,7 +52,11 @@ use crate::problem::PairProblem;
 ///
 /// # Errors
 /// As [`ElasticSolver::new`] and [`ElasticSolver::run`].
-pub fn elastic(p: &PairProblem, start: &ElasticStart, opts: &ElasticOptions) -> Result<ElasticResult> {
+pub fn elastic(
+    p: &PairProblem,
+    start: &ElasticStart,
+    opts: &ElasticOptions,
+) -> Result<ElasticResult> {
     elastic_with_progress(p, start, opts, &mut ignore_progress)
 }
 

@@ -153,33 +153,61 @@ impl ElasticOptions {
             })
         };
         if !pos(self.alpha) {
-            return bad("alpha (membrane weight α, §4.2.2)", self.alpha.to_string(), "positive and finite");
+            return bad(
+                "alpha (membrane weight α, §4.2.2)",
+                self.alpha.to_string(),
+                "positive and finite",
+            );
         }
         if !nonneg(self.eta) {
-            return bad("eta (bending weight η, §4.3.2)", self.eta.to_string(), "non-negative and finite");
+            return bad(
+                "eta (bending weight η, §4.3.2)",
+                self.eta.to_string(),
+                "non-negative and finite",
+            );
         }
         let beta_ok = match self.beta {
             BetaSchedule::Linear { start, end, ramp } => pos(start) && pos(end) && ramp > 0,
             BetaSchedule::Fixed(b) => pos(b),
         };
         if !beta_ok {
-            return bad("beta (fit weight β, §4.4.2)", format!("{:?}", self.beta), "positive and finite, with a ramp of at least 1 iteration");
+            return bad(
+                "beta (fit weight β, §4.4.2)",
+                format!("{:?}", self.beta),
+                "positive and finite, with a ramp of at least 1 iteration",
+            );
         }
         if !nonneg(self.gamma) {
-            return bad("gamma (reversibility weight γ, §4.4.2)", self.gamma.to_string(), "non-negative and finite");
+            return bad(
+                "gamma (reversibility weight γ, §4.4.2)",
+                self.gamma.to_string(),
+                "non-negative and finite",
+            );
         }
         if self.outer_iterations == 0 {
             return bad("outer_iterations (K, Alg. 4.1)", "0".into(), "at least 1");
         }
         if !nonneg(self.tol) || !(self.degenerate >= 0.0 && self.degenerate < 1.0) {
-            return bad("tol / degenerate", format!("{} / {}", self.tol, self.degenerate), "tol ≥ 0, degenerate in [0, 1)");
+            return bad(
+                "tol / degenerate",
+                format!("{} / {}", self.tol, self.degenerate),
+                "tol ≥ 0, degenerate in [0, 1)",
+            );
         }
         let m = &self.material;
         if !pos(m.mu) || !nonneg(m.lambda) || !pos(m.log_eps) || m.log_eps >= 1.0 {
-            return bad("material (μ, λ, ε of (4.7))", format!("{m:?}"), "μ > 0, λ ≥ 0, 0 < ε < 1");
+            return bad(
+                "material (μ, λ, ε of (4.7))",
+                format!("{m:?}"),
+                "μ > 0, λ ≥ 0, 0 < ε < 1",
+            );
         }
         if self.lbfgs.memory == 0 || self.lbfgs.max_iterations == 0 {
-            return bad("lbfgs (memory, iterations)", format!("{:?}", self.lbfgs), "both at least 1");
+            return bad(
+                "lbfgs (memory, iterations)",
+                format!("{:?}", self.lbfgs),
+                "both at least 1",
+            );
         }
         Ok(())
     }

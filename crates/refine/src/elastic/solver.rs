@@ -132,7 +132,11 @@ fn apply(p: &PreciseMap, faces: &[[u32; 3]], x: &[f64]) -> Vec<f64> {
 fn sq_norm(a: &[f64], x: &[f64], y: &[f64]) -> f64 {
     a.iter()
         .enumerate()
-        .map(|(i, &w)| w * (0..3).map(|d| (x[3 * i + d] - y[3 * i + d]).powi(2)).sum::<f64>())
+        .map(|(i, &w)| {
+            w * (0..3)
+                .map(|d| (x[3 * i + d] - y[3 * i + d]).powi(2))
+                .sum::<f64>()
+        })
         .sum()
 }
 
@@ -386,9 +390,11 @@ impl<'a> ElasticSolver<'a> {
         ] {
             if let Some(v) = v {
                 len(dir, v.len(), n)?;
-                if let Some((row, col)) = v.iter().enumerate().find_map(|(i, p)| {
-                    p.iter().position(|c| !c.is_finite()).map(|c| (i, c))
-                }) {
+                if let Some((row, col)) = v
+                    .iter()
+                    .enumerate()
+                    .find_map(|(i, p)| p.iter().position(|c| !c.is_finite()).map(|c| (i, c)))
+                {
                     return Err(RefineError::NonFinite {
                         what: "deformed positions of the elastic start",
                         row,

@@ -1,0 +1,221 @@
+//! `cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm]
+//! [--eta η] [--injective]`: the elastic correspondence (thesis ch. 4) on the first test pair
+//! of FAUST 5k and of TOSCA non-iso 5k, K = 300 outer iterations by default, with the time split
+//! between P-steps (projections in R^6), energy/gradient evaluations and the rest of the
+//! V-steps (L-BFGS two-loop recursion, line-search vector work, edge masks), and the maps
+//! scored against the ground truth before and after.
+//!
+//! No peer implementation runs here: the authors' code is not public, and GOAST (C++, the
+//! energies' origin) is not packaged. The thesis reports 1.5 s per outer iteration and 7.5 min
+//! in all on 5K-vertex shapes with a GPU; the goal is K = 300 in at most 2 minutes on 2 cores.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use noniso_eval::{Dataset, DatasetPaths, EvalReport, read_test_pairs};
+use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
+use noniso_mesh::PointwiseMap;
+use noniso_refine::Init;
+use noniso_refine::elastic::{
+    ElasticOptions, ElasticResult, ElasticStart, Model, elastic_with_progress,
+};
+
+const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective]";
+
+fn s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+fn row(name: &str, e: &EvalReport, secs: f64) -> String {
+    format!(
+        "| {name} | {:.4} | {:.4} | {:.3} | {:.3} | {} | {:.3} | {:.1} |\n",
+        e.geodesic_error.as_ref().map_or(f64::NAN, |g| g.mean),
+        e.geodesic_error
+            .as_ref()
+            .and_then(|g| g.sym_mean)
+            .unwrap_or(f64::NAN),
+        e.conformal_distortion.median,
+        e.area_distortion.median,
+        e.reversibility
+            .as_ref()
+            .map_or("–".into(), |r| format!("{:.4}", r.mean)),
+        e.mean_curvature_error,
+        secs
+    )
+}
+
+pub fn run_bench(args: &[String]) -> Result<(), String> {
+    let mut sets = vec![Dataset::Faust5k, Dataset::ToscaNoniso5k];
+    let mut opts = ElasticOptions::default();
+    let mut start_rhm = false;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--dataset" => {
+                sets = match it.next().map(String::as_str) {
+                    Some("faust") => vec![Dataset::Faust5k],
+                    Some("tosca") => vec![Dataset::ToscaNoniso5k],
+                    Some("both") => vec![Dataset::Faust5k, Dataset::ToscaNoniso5k],
+                    _ => return Err(USAGE.into()),
+                }
+            }
+            "--iterations" => {
+                opts.outer_iterations = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?
+            }
+            "--eta" => opts.eta = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?,
+            "--injective" => opts.model = Model::Injective,
+            "--start" => {
+                start_rhm = match it.next().map(String::as_str) {
+                    Some("rhm") => true,
+                    Some("zoomout") => false,
+                    _ => return Err(USAGE.into()),
+                }
+            }
+            _ => return Err(format!("unknown argument {a:?}\n{USAGE}")),
+        }
+    }
+    let root = crate::data::data_root();
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "## bench elastic: Alg. 4.1 on a 5k ↔ 5k pair (thesis ch. 4)\n\n\
+         {} model, α = {}, η = {}, β {:?}, γ = {}, K = {} outer iterations, at most {} L-BFGS iterations per V-step (‖∇F‖ ≤ {:e}); start: {} in both directions (reverse: the nearest-neighbour inverse{}). 2 cores.\n",
+        match opts.model {
+            Model::Bijective => "Bijective (4.6)",
+            Model::Injective => "Injective (4.4)",
+        },
+        opts.alpha,
+        opts.eta,
+        opts.beta,
+        opts.gamma,
+        opts.outer_iterations,
+        opts.lbfgs.max_iterations,
+        opts.lbfgs.grad_tol,
+        if start_rhm {
+            "automatic ZoomOut 20 → 80 then RHM (200 iterations)"
+        } else {
+            "automatic ZoomOut 20 → 80"
+        },
+        if start_rhm {
+            " for ZoomOut; RHM's own reverse map"
+        } else {
+            ""
+        },
+    );
+    for ds in sets {
+        let paths = DatasetPaths::new(&root, ds);
+        let pairs = read_test_pairs(paths.test_pairs()).map_err(s)?;
+        let (sa, sb) = pairs.first().cloned().ok_or("no test pairs")?;
+        eprintln!("bench elastic: {ds:?} {sa} → {sb}");
+        let b = BenchmarkPair::load(&root, ds, &sa, &sb, 100).map_err(s)?;
+        let p = &b.problem;
+        let (m1, m2) = (p.source().mesh(), p.target().mesh());
+        let chain = if start_rhm {
+            vec![Stage::ZoomOut, Stage::Rhm]
+        } else {
+            vec![Stage::ZoomOut]
+        };
+        let t = Instant::now();
+        let z = run(
+            p,
+            &Init::Automatic,
+            &chain,
+            &MatchOptions::default(),
+            &mut |_| {},
+        )
+        .map_err(s)?;
+        let t_start = t.elapsed().as_secs_f64();
+        let map21 = match &z.map21 {
+            Some(m) => m.clone(),
+            None => PointwiseMap::Vertex(
+                noniso_refine::problem::nearest_inverse(&z.map12, m1, m2).map_err(s)?,
+            ),
+        };
+        let start = ElasticStart {
+            p12: z.map12.to_precise(m2),
+            p21: Some(map21.to_precise(m1)),
+            v12: None,
+            v21: None,
+        };
+        let t = Instant::now();
+        let k_all = opts.outer_iterations;
+        let r: ElasticResult = elastic_with_progress(p, &start, &opts, &mut |x| {
+            if x.iteration % 25 == 0 || x.iteration == 1 {
+                eprintln!(
+                    "  elastic {}/{k_all}: E {:.6e}, {:.1} s",
+                    x.iteration, x.energy, x.elapsed_s
+                );
+            }
+        })
+        .map_err(s)?;
+        let t_el = t.elapsed().as_secs_f64();
+        let i = &r.info;
+        let e0 = b
+            .evaluate_with(&PointwiseMap::Precise(start.p12.clone()), Some(&map21))
+            .map_err(s)?;
+        let out21 = r.map21.clone().map(PointwiseMap::Precise);
+        let e1 = b
+            .evaluate_with(
+                &PointwiseMap::Precise(r.map12.clone()),
+                out21.as_ref().or(Some(&map21)),
+            )
+            .map_err(s)?;
+        let inner: Vec<f64> = i
+            .history
+            .iter()
+            .map(|h| (h.forward.inner_iterations + h.reverse.inner_iterations) as f64)
+            .collect();
+        let mean_inner = inner.iter().sum::<f64>() / inner.len().max(1) as f64;
+        let last = i.history.last().ok_or("no iterations")?;
+        let _ = writeln!(
+            md,
+            "### {ds:?} {sa} → {sb} ({} ↔ {} vertices)\n\n\
+             | | seconds | share |\n|---|---:|---:|\n\
+             | P-steps (R^6 projections, refits) | {:.1} | {:.0} % |\n\
+             | energy + gradient evaluations ({} in all, {:.2} ms each) | {:.1} | {:.0} % |\n\
+             | rest of the V-steps (two-loop recursion, line-search vectors, edge masks) | {:.1} | {:.0} % |\n\
+             | records (all terms per iteration) | {:.1} | {:.0} % |\n\
+             | **{} outer iterations** ({}) | **{:.1}** ({:.2} s each) | |\n\n\
+             L-BFGS iterations per outer iteration (both V-steps): {:.1} on average; admissible edges at the end: {:.4} / {:.4}; last energy {:.6e}. The start took {:.1} s.\n\n\
+             | map M1 → M2 | geodesic error | sym | conformal median | area median | reversibility | mean-curvature error | seconds |\n|---|---:|---:|---:|---:|---:|---:|---:|\n{}{}",
+            m1.n_vertices(),
+            m2.n_vertices(),
+            i.time_p_s,
+            100.0 * i.time_p_s / t_el,
+            i.evaluations,
+            1e3 * i.time_eval_s / i.evaluations.max(1) as f64,
+            i.time_eval_s,
+            100.0 * i.time_eval_s / t_el,
+            i.time_v_s - i.time_eval_s,
+            100.0 * (i.time_v_s - i.time_eval_s) / t_el,
+            t_el - i.time_p_s - i.time_v_s,
+            100.0 * (t_el - i.time_p_s - i.time_v_s) / t_el,
+            i.iterations,
+            if i.converged {
+                "converged"
+            } else {
+                "iteration limit"
+            },
+            t_el,
+            t_el / i.iterations.max(1) as f64,
+            mean_inner,
+            last.forward.admissible,
+            last.reverse.admissible,
+            last.energy,
+            t_start,
+            row("start", &e0, t_start),
+            row("elastic", &e1, t_el),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "Command: `cargo xtask bench elastic{}`.\n",
+        if args.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", args.join(" "))
+        }
+    );
+    println!("{md}");
+    Ok(())
+}
