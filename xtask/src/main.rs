@@ -15,6 +15,7 @@ mod pyenv;
 mod repro;
 mod repro_auto;
 mod repro_dnd;
+mod repro_elastic;
 mod repro_gw;
 mod repro_match;
 mod repro_rhm;

@@ -70,13 +70,14 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         ["match", rest @ ..] => crate::repro_match::run_repro(rest),
         ["auto-start", rest @ ..] => crate::repro_auto::run_repro(rest),
         ["rhm", rest @ ..] => crate::repro_rhm::run_repro(rest),
+        ["elastic", rest @ ..] => crate::repro_elastic::run_repro(rest),
         ["fig3.6", rest @ ..] => crate::repro_rhm_lm::run_repro(rest),
         ["fig3.10", rest @ ..] => crate::repro_rhm_more::fig3_10(rest),
         ["fig3.14", rest @ ..] => crate::repro_rhm_more::fig3_14(rest),
         [id @ ("fig3.1" | "fig3.2" | "fig3.3" | "fig3.4" | "fig3.13"), rest @ ..] => crate::repro_rhm_figs::run(id, rest),
         [id @ ("fig5.2" | "fig5.4" | "fig5.8" | "fig5.9" | "table5"), rest @ ..] => crate::repro_gw::run(id, rest),
         [id, rest @ ..] => crate::repro_dnd::run(id, rest),
-        [] => Err("usage: cargo xtask repro <baselines|fig2.2|fig2.3|fig2.5|fig2.9|fig2.11|sec2.3.2|heads|match|auto-start|rhm|fig3.1|fig3.2|fig3.3|fig3.4|fig3.6|fig3.10|fig3.13|fig3.14|fig5.2|fig5.4|fig5.8|fig5.9|table5> [options]".into()),
+        [] => Err("usage: cargo xtask repro <baselines|fig2.2|fig2.3|fig2.5|fig2.9|fig2.11|sec2.3.2|heads|match|auto-start|rhm|fig3.1|fig3.2|fig3.3|fig3.4|fig3.6|fig3.10|fig3.13|fig3.14|elastic|fig4.5|fig4.8|fig5.2|fig5.4|fig5.8|fig5.9|table5> [options]".into()),
     }
 }
 
@@ -279,4 +280,111 @@ fn baselines(args: &[&str]) -> Result<(), String> {
     write_section("10_baselines", &md)?;
     println!("{md}");
     Ok(())
+}
+
+/// Runs `one(a, b)` on every pair not yet in the log `target/{dir}/{log}.jsonl` (one JSON
+/// object per line with a `"pair": "A__B"` field), `jobs` pairs at a time with the cores
+/// shared among them, appending each result as it finishes, so an interrupted run resumes.
+/// Returns the results of `pairs` (old and new), by pair name. Stops at the first error.
+pub fn run_pairs_resumable(
+    dir: &str,
+    log: &str,
+    what: &str,
+    pairs: &[(String, String)],
+    jobs: usize,
+    one: &(dyn Fn(&str, &str) -> Result<serde_json::Value, String> + Sync),
+) -> Result<std::collections::BTreeMap<String, serde_json::Value>, String> {
+    use std::io::Write as _;
+    use std::sync::Mutex;
+    let t0 = Instant::now();
+    let work = workspace_root().join("target").join(dir);
+    std::fs::create_dir_all(&work).map_err(|e| e.to_string())?;
+    let log = work.join(format!("{log}.jsonl"));
+    let mut done = std::collections::BTreeMap::new();
+    if let Ok(text) = std::fs::read_to_string(&log) {
+        for line in text.lines() {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(line)
+                && let Some(name) = v["pair"].as_str()
+            {
+                done.insert(name.to_string(), v);
+            }
+        }
+    }
+    let name = |a: &str, b: &str| format!("{a}__{b}");
+    let todo: Vec<&(String, String)> = pairs
+        .iter()
+        .filter(|(a, b)| !done.contains_key(&name(a, b)))
+        .collect();
+    eprintln!(
+        "{what}: {} pairs, {} already done",
+        pairs.len(),
+        pairs.len() - todo.len()
+    );
+    let next = Mutex::new(0usize);
+    let results = Mutex::new(Vec::<serde_json::Value>::new());
+    let failure = Mutex::new(None::<String>);
+    let file = Mutex::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .map_err(|e| e.to_string())?,
+    );
+    let jobs = jobs.max(1);
+    let threads = rayon::current_num_threads().div_ceil(jobs).max(1);
+    let worker = || {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .ok();
+        loop {
+            let i = {
+                let mut n = next.lock().expect("queue");
+                if *n >= todo.len() || failure.lock().expect("failure").is_some() {
+                    break;
+                }
+                *n += 1;
+                *n - 1
+            };
+            let (a, b) = todo[i];
+            let job = || one(a, b);
+            let out = match &pool {
+                Some(p) => p.install(job),
+                None => job(),
+            };
+            match out {
+                Ok(v) => {
+                    let mut f = file.lock().expect("log");
+                    let _ = writeln!(f, "{v}");
+                    let _ = f.flush();
+                    let mut r = results.lock().expect("results");
+                    r.push(v);
+                    eprintln!(
+                        "  {what}: {}/{} pairs, {:.0} s",
+                        r.len(),
+                        todo.len(),
+                        t0.elapsed().as_secs_f64()
+                    );
+                }
+                Err(e) => *failure.lock().expect("failure") = Some(format!("{a} → {b}: {e}")),
+            }
+        }
+    };
+    std::thread::scope(|sc| {
+        for _ in 0..jobs {
+            sc.spawn(worker);
+        }
+    });
+    if let Some(e) = failure.into_inner().expect("failure") {
+        return Err(e);
+    }
+    for v in results.into_inner().expect("results") {
+        if let Some(n) = v["pair"].as_str() {
+            done.insert(n.to_string(), v.clone());
+        }
+    }
+    let wanted: std::collections::HashSet<String> =
+        pairs.iter().map(|(a, b)| name(a, b)).collect();
+    done.retain(|k, _| wanted.contains(k));
+    Ok(done)
 }

@@ -15,10 +15,7 @@
 //! the paper's defaults (α = 5e-4, β = 5e-3·k up to k = 100, at most 200 precise iterations).
 //! Finished pairs are kept in `target/repro-rhm/<dataset>.jsonl`, so an interrupted run resumes.
 
-use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
-use std::io::Write as _;
-use std::sync::Mutex;
 use std::time::Instant;
 
 use noniso_eval::{Curve, Dataset, DatasetPaths, EvalReport, Series, read_test_pairs};
@@ -243,108 +240,18 @@ fn dataset(
     jobs: usize,
     st: &Settings,
 ) -> R<String> {
-    let t0 = Instant::now();
     let paths = DatasetPaths::new(root, ds);
     let pairs = spread(&read_test_pairs(paths.test_pairs()).map_err(s)?, n_pairs);
     let all = read_test_pairs(paths.test_pairs()).map_err(s)?.len();
-    let work = workspace_root().join("target").join("repro-rhm");
-    std::fs::create_dir_all(&work).map_err(s)?;
-    let log = work.join(format!(
-        "{}-{}.jsonl",
-        ds.dir_name(),
-        st.opts.rhm.max_iterations
-    ));
-    // Resume: pairs already in the log are not run again.
-    let mut done: BTreeMap<String, Value> = BTreeMap::new();
-    if let Ok(text) = std::fs::read_to_string(&log) {
-        for line in text.lines() {
-            if let Ok(v) = serde_json::from_str::<Value>(line)
-                && let Some(name) = v["pair"].as_str()
-            {
-                done.insert(name.to_string(), v);
-            }
-        }
-    }
-    let wanted: HashSet<String> = pairs.iter().map(|(a, b)| format!("{a}__{b}")).collect();
-    let todo: Vec<(String, String)> = pairs
-        .iter()
-        .filter(|(a, b)| !done.contains_key(&format!("{a}__{b}")))
-        .cloned()
-        .collect();
-    eprintln!(
-        "repro rhm {}: {} pairs, {} already done",
-        ds.dir_name(),
-        pairs.len(),
-        pairs.len() - todo.len()
-    );
-    let next = Mutex::new(0usize);
-    let results = Mutex::new(Vec::<Value>::new());
-    let failure = Mutex::new(None::<String>);
-    let file = Mutex::new(
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&log)
-            .map_err(s)?,
-    );
-    let threads = rayon::current_num_threads().div_ceil(jobs).max(1);
-    let worker = || {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .ok();
-        loop {
-            let i = {
-                let mut n = next.lock().expect("queue");
-                if *n >= todo.len() || failure.lock().expect("failure").is_some() {
-                    break;
-                }
-                *n += 1;
-                *n - 1
-            };
-            let (a, b) = &todo[i];
-            let job = || one_pair(root, ds, a, b, st);
-            let out = match &pool {
-                Some(p) => p.install(job),
-                None => job(),
-            };
-            match out {
-                Ok(v) => {
-                    let mut f = file.lock().expect("log");
-                    let _ = writeln!(f, "{v}");
-                    let _ = f.flush();
-                    let mut r = results.lock().expect("results");
-                    r.push(v);
-                    eprintln!(
-                        "  repro rhm {}: {}/{} pairs, {:.0} s",
-                        ds.dir_name(),
-                        r.len(),
-                        todo.len(),
-                        t0.elapsed().as_secs_f64()
-                    );
-                }
-                Err(e) => *failure.lock().expect("failure") = Some(format!("{a} → {b}: {e}")),
-            }
-        }
-    };
-    std::thread::scope(|sc| {
-        for _ in 0..jobs {
-            sc.spawn(worker);
-        }
-    });
-    if let Some(e) = failure.into_inner().expect("failure") {
-        return Err(e);
-    }
-    for v in results.into_inner().expect("results") {
-        if let Some(name) = v["pair"].as_str() {
-            done.insert(name.to_string(), v.clone());
-        }
-    }
-    let rows_of: Vec<&Value> = done
-        .iter()
-        .filter(|(k, _)| wanted.contains(*k))
-        .map(|(_, v)| v)
-        .collect();
+    let done = crate::repro::run_pairs_resumable(
+        "repro-rhm",
+        &format!("{}-{}", ds.dir_name(), st.opts.rhm.max_iterations),
+        &format!("repro rhm {}", ds.dir_name()),
+        &pairs,
+        jobs,
+        &|a, b| one_pair(root, ds, a, b, st),
+    )?;
+    let rows_of: Vec<&Value> = done.values().collect();
     let order: Vec<&str> = if ds == Dataset::ToscaNoniso5k {
         TOSCA_ROWS.to_vec()
     } else {
