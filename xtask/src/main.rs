@@ -16,6 +16,7 @@ mod repro;
 mod repro_auto;
 mod repro_dnd;
 mod repro_elastic;
+mod repro_elastic_figs;
 mod repro_gw;
 mod repro_match;
 mod repro_rhm;

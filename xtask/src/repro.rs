@@ -71,6 +71,7 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         ["auto-start", rest @ ..] => crate::repro_auto::run_repro(rest),
         ["rhm", rest @ ..] => crate::repro_rhm::run_repro(rest),
         ["elastic", rest @ ..] => crate::repro_elastic::run_repro(rest),
+        [id @ ("fig4.5" | "fig4.8"), rest @ ..] => crate::repro_elastic_figs::run(id, rest),
         ["fig3.6", rest @ ..] => crate::repro_rhm_lm::run_repro(rest),
         ["fig3.10", rest @ ..] => crate::repro_rhm_more::fig3_10(rest),
         ["fig3.14", rest @ ..] => crate::repro_rhm_more::fig3_14(rest),
@@ -383,8 +384,7 @@ pub fn run_pairs_resumable(
             done.insert(n.to_string(), v.clone());
         }
     }
-    let wanted: std::collections::HashSet<String> =
-        pairs.iter().map(|(a, b)| name(a, b)).collect();
+    let wanted: std::collections::HashSet<String> = pairs.iter().map(|(a, b)| name(a, b)).collect();
     done.retain(|k, _| wanted.contains(k));
     Ok(done)
 }

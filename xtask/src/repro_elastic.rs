@@ -79,7 +79,11 @@ fn figures(r: &EvalReport, seconds: f64) -> Value {
 
 /// FAUST subject of a shape name `tr_reg_NNN` (10 poses per subject).
 fn subject(name: &str) -> Option<usize> {
-    name.rsplit('_').next()?.parse::<usize>().ok().map(|i| i / 10)
+    name.rsplit('_')
+        .next()?
+        .parse::<usize>()
+        .ok()
+        .map(|i| i / 10)
 }
 
 /// The class of a TOSCA name `8_gorilla_01`.
@@ -121,13 +125,22 @@ fn one_pair(root: &std::path::Path, ds: Dataset, a: &str, b: &str, k: usize) -> 
         let r = run(p, &init, &zd, &both, &mut |_| {}).map_err(s)?;
         let t = |i: usize| {
             r.report.stages[..=i].iter().map(|x| x.seconds).sum::<f64>()
-                + r.report
-                    .reverse
-                    .as_ref()
-                    .map_or(0.0, |(_, st)| st.iter().take(i + 1).map(|x| x.seconds).sum())
+                + r.report.reverse.as_ref().map_or(0.0, |(_, st)| {
+                    st.iter().take(i + 1).map(|x| x.seconds).sum()
+                })
         };
-        put("WKSini → zoomout", &r.stage_maps[0], &r.stage_maps21[0], t(0))?;
-        put("WKSini → zoomout,dnd", &r.stage_maps[1], &r.stage_maps21[1], t(1))?;
+        put(
+            "WKSini → zoomout",
+            &r.stage_maps[0],
+            &r.stage_maps21[0],
+            t(0),
+        )?;
+        put(
+            "WKSini → zoomout,dnd",
+            &r.stage_maps[1],
+            &r.stage_maps21[1],
+            t(1),
+        )?;
         let re = Stage::parse_chain("rhm,elastic").map_err(s)?;
         let r = run(p, &init, &re, &opts, &mut |_| {}).map_err(s)?;
         put(
@@ -149,7 +162,11 @@ fn one_pair(root: &std::path::Path, ds: Dataset, a: &str, b: &str, k: usize) -> 
         let intra = subject(a).is_some() && subject(a) == subject(b);
         if intra {
             eta = 0.01;
-            opts.elastic = opts.elastic.clone().with_eta(eta).with_model(Model::Injective);
+            opts.elastic = opts
+                .elastic
+                .clone()
+                .with_eta(eta)
+                .with_model(Model::Injective);
             model = "injective";
         } else {
             eta = 0.001;
@@ -161,7 +178,12 @@ fn one_pair(root: &std::path::Path, ds: Dataset, a: &str, b: &str, k: usize) -> 
         let z21 = PointwiseMap::Vertex(
             noniso_refine::problem::nearest_inverse(&r.stage_maps[0], m1, m2).map_err(s)?,
         );
-        put("automatic → zoomout", &r.stage_maps[0], &z21, stage_seconds(&r, 0))?;
+        put(
+            "automatic → zoomout",
+            &r.stage_maps[0],
+            &z21,
+            stage_seconds(&r, 0),
+        )?;
         put(
             "automatic → zoomout,rhm",
             &r.stage_maps[1],

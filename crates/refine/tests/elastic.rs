@@ -520,3 +520,47 @@ fn starts_that_do_not_fit_are_refused() {
     let bad = ElasticOptions::default().with_eta(-1.0);
     assert!(ElasticSolver::new(problem, &bad).is_err());
 }
+
+/// fig4.5 bottom: minimizing W_def alone restores a noisy mesh to its reference up to a rigid
+/// motion (every edge length back, bending back to zero), which noise alone never does.
+#[test]
+fn relaxing_the_deformation_energy_restores_the_reference_shape() {
+    let mesh = fixtures::bumpy_sphere(2, 0.25);
+    let r = Reference::new(&mesh, BendingWeight::Thesis).unwrap();
+    let h = mesh.mean_edge_length();
+    // Noise that distorts but does not invert faces: W_def cannot see orientation (§4.4.3), so
+    // a face turned inside out can be a local minimum.
+    let mut x = noisy(&flatten(mesh.vertices()), 0.3 * h, 9);
+    let edge_err = |x: &[f64]| {
+        let v = mesh.vertices();
+        let mut worst: f64 = 0.0;
+        for f in mesh.faces() {
+            for q in 0..3 {
+                let (a, b) = (f[q] as usize, f[(q + 1) % 3] as usize);
+                let l = (0..3)
+                    .map(|d| (x[3 * a + d] - x[3 * b + d]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let l0 = (0..3)
+                    .map(|d| (v[a][d] - v[b][d]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                worst = worst.max((l / l0 - 1.0).abs());
+            }
+        }
+        worst
+    };
+    let before = edge_err(&x);
+    let mut o = ElasticOptions::default();
+    o.lbfgs = noniso_refine::elastic::LbfgsOptions {
+        max_iterations: 3000,
+        grad_tol: 1e-10,
+        ..Default::default()
+    };
+    noniso_refine::elastic::relax(&r, &mut x, 1.0, 1e-5, &o);
+    let rep = noniso_refine::elastic::relax(&r, &mut x, 1.0, 1e-3, &o);
+    let after = edge_err(&x);
+    assert!(before > 0.2, "{before}");
+    assert!(after < 1e-4, "edge error {before} → {after} ({rep:?})");
+    assert!(r.bending(Bending::Cosine, &x, None, None) < 1e-8);
+}

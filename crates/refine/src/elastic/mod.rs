@@ -39,7 +39,7 @@ pub use lbfgs::{LbfgsOptions, LbfgsReport, LbfgsStop};
 pub use options::{BetaSchedule, ElasticOptions, Model};
 pub use solver::{
     DirectionTerms, ElasticInfo, ElasticIteration, ElasticProblem, ElasticResult, ElasticSolver,
-    ElasticStart,
+    ElasticStart, relax,
 };
 
 use crate::error::Result;

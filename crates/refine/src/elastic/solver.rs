@@ -608,3 +608,28 @@ impl<'a> ElasticSolver<'a> {
         })
     }
 }
+
+/// Minimizes the deformation energy alone, α W_mem(V_ref, V) + η W_bnd(V_ref, V), from `x`
+/// (flat positions, overwritten) by L-BFGS with `opts.lbfgs`'s settings (its iteration
+/// budget applies): the restoration of a degenerated mesh of fig4.5. Only η/α matters.
+pub fn relax(
+    r: &Reference,
+    x: &mut [f64],
+    alpha: f64,
+    eta: f64,
+    opts: &ElasticOptions,
+) -> LbfgsReport {
+    let mut o = opts.clone();
+    o.eta = eta;
+    let zeros = vec![0.0; x.len()];
+    let mut obj = VObjective {
+        r,
+        o: &o,
+        alpha,
+        beta: 0.0,
+        fit: &zeros,
+        rev: None,
+        mask: r.admissible(x, o.degenerate),
+    };
+    minimize(&mut obj, x, &o.lbfgs)
+}
