@@ -20,7 +20,7 @@ use noniso_refine::elastic::{
     ElasticOptions, ElasticResult, ElasticStart, Model, elastic_with_progress,
 };
 
-const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective]";
+const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective] | --argmin";
 
 fn s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
@@ -45,6 +45,9 @@ fn row(name: &str, e: &EvalReport, secs: f64) -> String {
 }
 
 pub fn run_bench(args: &[String]) -> Result<(), String> {
+    if args.iter().any(|a| a == "--argmin") {
+        return argmin_comparison(args);
+    }
     let mut sets = vec![Dataset::Faust5k, Dataset::ToscaNoniso5k];
     let mut opts = ElasticOptions::default();
     let mut start_rhm = false;
@@ -216,6 +219,187 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             format!(" {}", args.join(" "))
         }
     );
+    println!("{md}");
+    Ok(())
+}
+
+/// The first V-step of the injective model on a pair: F(V) = α W_mem + η W_bnd + β ‖V − P12 V2‖²_A1,
+/// evaluated by the same code for both minimizers.
+struct FitProblem<'a> {
+    r: &'a noniso_refine::elastic::Reference,
+    m: noniso_refine::elastic::Material,
+    alpha: f64,
+    eta: f64,
+    beta: f64,
+    fit: &'a [f64],
+    /// The admissible edges at the start (fixed, as within one line search of the solver).
+    mask: &'a [bool],
+    evals: &'a std::cell::Cell<usize>,
+    grads: &'a std::cell::Cell<usize>,
+}
+
+impl FitProblem<'_> {
+    fn value(&self, x: &[f64], g: Option<&mut [f64]>) -> f64 {
+        use noniso_refine::elastic::Bending;
+        let a = self.r.mass();
+        match g {
+            Some(g) => {
+                g.iter_mut().for_each(|v| *v = 0.0);
+                let mut e = self.alpha * self.r.membrane(&self.m, x, Some((g, self.alpha)));
+                e += self.eta
+                    * self
+                        .r
+                        .bending(Bending::Cosine, x, Some(self.mask), Some((g, self.eta)));
+                for i in 0..a.len() {
+                    for d in 0..3 {
+                        let r = x[3 * i + d] - self.fit[3 * i + d];
+                        e += self.beta * a[i] * r * r;
+                        g[3 * i + d] += 2.0 * self.beta * a[i] * r;
+                    }
+                }
+                e
+            }
+            None => {
+                let mut e = self.alpha * self.r.membrane(&self.m, x, None);
+                e += self.eta * self.r.bending(Bending::Cosine, x, Some(self.mask), None);
+                for i in 0..a.len() {
+                    for d in 0..3 {
+                        e += self.beta * a[i] * (x[3 * i + d] - self.fit[3 * i + d]).powi(2);
+                    }
+                }
+                e
+            }
+        }
+    }
+}
+
+impl noniso_refine::elastic::Objective for FitProblem<'_> {
+    fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+        self.grads.set(self.grads.get() + 1);
+        self.value(x, Some(g))
+    }
+}
+
+impl argmin::core::CostFunction for FitProblem<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        self.evals.set(self.evals.get() + 1);
+        Ok(self.value(x, None))
+    }
+}
+
+impl argmin::core::Gradient for FitProblem<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, x: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        self.grads.set(self.grads.get() + 1);
+        let mut g = vec![0.0; x.len()];
+        self.value(x, Some(&mut g));
+        Ok(g)
+    }
+}
+
+/// Our L-BFGS against argmin's (More–Thuente line search, c1 = 1e-4, c2 = 0.9, memory 10) on
+/// the first V-step of the FAUST pair, 50 iterations each, from the same start.
+pub fn argmin_comparison(args: &[String]) -> Result<(), String> {
+    use noniso_refine::elastic::{
+        Bending, BendingWeight, LbfgsOptions, Material, Reference, energy,
+    };
+    let _ = args;
+    let root = crate::data::data_root();
+    let paths = DatasetPaths::new(&root, Dataset::Faust5k);
+    let pairs = read_test_pairs(paths.test_pairs()).map_err(s)?;
+    let (sa, sb) = pairs.first().cloned().ok_or("no test pairs")?;
+    let b = BenchmarkPair::load(&root, Dataset::Faust5k, &sa, &sb, 100).map_err(s)?;
+    let p = &b.problem;
+    let (m1, m2) = (p.source().mesh(), p.target().mesh());
+    let z = run(
+        p,
+        &Init::Automatic,
+        &[Stage::ZoomOut],
+        &MatchOptions::default(),
+        &mut |_| {},
+    )
+    .map_err(s)?;
+    let fit: Vec<f64> = energy::flatten(&z.map12.to_precise(m2).images(m2));
+    let r = Reference::new(m1, BendingWeight::Thesis).map_err(s)?;
+    let _ = Bending::Cosine;
+    let (ce, cg) = (std::cell::Cell::new(0usize), std::cell::Cell::new(0usize));
+    let mask = r.admissible(&fit, 1e-6);
+    let prob = |beta: f64| {
+        ce.set(0);
+        cg.set(0);
+        FitProblem {
+            r: &r,
+            m: Material::default(),
+            alpha: 20.0,
+            eta: 0.002,
+            beta,
+            fit: &fit,
+            mask: &mask,
+            evals: &ce,
+            grads: &cg,
+        }
+    };
+    let mut md = format!(
+        "## bench elastic --argmin: the V-step minimizer, ours against argmin 0.10\n\nThe first V-step of the injective model on FAUST {sa} → {sb} (unit area): F(V) = 20 W_mem + 0.002 W_bnd (over the edges admissible at the start) + β ‖V − P12 V2‖²_A1 from V = P12 V2 (the automatic ZoomOut map), 50 iterations at most, memory 10, strong Wolfe c1 = 1e-4, c2 = 0.9 for both: ours (bracketing + cubic zoom, one energy-and-gradient call per trial step) and argmin's L-BFGS with its More–Thuente line search (separate cost and gradient calls). Median of 3 runs.\n\n| β | minimizer | F start | F after | iterations | energy-only calls | energy + gradient calls | seconds |\n|---:|---|---:|---:|---:|---:|---:|---:|\n"
+    );
+    for beta in [1e3, 2e5] {
+        let mut ours = Vec::new();
+        let mut theirs = Vec::new();
+        for _ in 0..3 {
+            let mut pr = prob(beta);
+            let mut x = fit.clone();
+            let t = Instant::now();
+            let rep = noniso_refine::elastic::minimize(&mut pr, &mut x, &LbfgsOptions::default());
+            ours.push((
+                t.elapsed().as_secs_f64(),
+                rep.f0,
+                rep.f,
+                rep.iterations,
+                pr.evals.get(),
+                pr.grads.get(),
+            ));
+            let pr = prob(beta);
+            let f0 = pr.value(&fit, None);
+            let ls = argmin::solver::linesearch::MoreThuenteLineSearch::new()
+                .with_c(1e-4, 0.9)
+                .map_err(s)?;
+            let solver = argmin::solver::quasinewton::LBFGS::new(ls, 10)
+                .with_tolerance_grad(1e-8)
+                .map_err(s)?;
+            let t = Instant::now();
+            let res = argmin::core::Executor::new(pr, solver)
+                .configure(|st| st.param(fit.clone()).max_iters(50))
+                .run()
+                .map_err(s)?;
+            let secs = t.elapsed().as_secs_f64();
+            use argmin::core::State;
+            let st = res.state();
+            theirs.push((
+                secs,
+                f0,
+                st.get_best_cost(),
+                st.get_iter() as usize,
+                ce.get(),
+                cg.get(),
+            ));
+        }
+        for (name, runs) in [
+            ("noniso (ours)", &mut ours),
+            ("argmin LBFGS + MoreThuente", &mut theirs),
+        ] {
+            runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (t, f0, f, it, ev, gr) = runs[1];
+            let _ = writeln!(
+                md,
+                "| {beta:e} | {name} | {f0:.6e} | {f:.6e} | {it} | {ev} | {gr} | {t:.3} |"
+            );
+        }
+    }
+    let _ = writeln!(md, "\nCommand: `cargo xtask bench elastic --argmin`.\n");
+    let _ = m1;
     println!("{md}");
     Ok(())
 }

@@ -11,7 +11,7 @@
 use std::time::Instant;
 
 /// What the minimizer needs of an objective.
-pub(crate) trait Objective {
+pub trait Objective {
     /// f(x), writing ∇f(x) into `g` (overwritten).
     fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64;
     /// Called after every accepted step; returns true when the objective changed (the
@@ -132,7 +132,7 @@ struct Pt {
 }
 
 /// Minimizes `obj` from `x` (overwritten with the result).
-pub(crate) fn minimize<O: Objective>(obj: &mut O, x: &mut [f64], o: &LbfgsOptions) -> LbfgsReport {
+pub fn minimize<O: Objective>(obj: &mut O, x: &mut [f64], o: &LbfgsOptions) -> LbfgsReport {
     let t0 = Instant::now();
     let n = x.len();
     let mut c = Counted {

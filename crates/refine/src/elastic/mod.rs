@@ -35,7 +35,7 @@ mod options;
 mod solver;
 
 pub use energy::{Bending, BendingWeight, Material, Reference};
-pub use lbfgs::{LbfgsOptions, LbfgsReport, LbfgsStop};
+pub use lbfgs::{LbfgsOptions, LbfgsReport, LbfgsStop, Objective, minimize};
 pub use options::{BetaSchedule, ElasticOptions, Model};
 pub use solver::{
     DirectionTerms, ElasticInfo, ElasticIteration, ElasticProblem, ElasticResult, ElasticSolver,
