@@ -340,13 +340,15 @@ fn plots_and_tables() {
 /// The real datasets, when present: a quick check of one pair and its published maps (the full
 /// scan is `check_dataset`, run by the xtask / the `eval_published` example).
 #[test]
+#[ignore = "needs the shared data (../shared/data or $NONISO_DATA); .ci/run runs it with --ignored"]
 fn real_pair_loads_when_data_is_present() {
     let root = data_root();
     let paths = DatasetPaths::new(&root, Dataset::ToscaNoniso5k);
-    if !paths.test_pairs().exists() {
-        eprintln!("no data under {}: skipped", root.display());
-        return;
-    }
+    assert!(
+        paths.test_pairs().exists(),
+        "no shared data under {} (set NONISO_DATA)",
+        root.display()
+    );
     let pairs = read_test_pairs(paths.test_pairs()).unwrap();
     assert_eq!(pairs.len(), 95);
     let (a, b) = &pairs[0];

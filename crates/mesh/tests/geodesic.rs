@@ -646,15 +646,14 @@ fn read_off(path: &std::path::Path) -> Option<TriMesh> {
 }
 
 #[test]
+#[ignore = "a timing report on the shared data (../shared/data or $NONISO_DATA): run with --ignored --nocapture"]
 fn faust_timing_report() {
     let root = std::env::var("NONISO_DATA").unwrap_or_else(|_| {
         concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").to_string()
     });
     let path = std::path::Path::new(&root).join("faust_5k/vtx_5k/tr_reg_000.off");
-    let Some(m) = read_off(&path) else {
-        println!("skipping FAUST timing: {} not readable", path.display());
-        return;
-    };
+    let m = read_off(&path)
+        .unwrap_or_else(|| panic!("{} not readable (set NONISO_DATA)", path.display()));
     let t0 = std::time::Instant::now();
     let fm = FastMarching::new(&m);
     let t_fm_setup = t0.elapsed();

@@ -49,7 +49,8 @@ fn check_operators(name: &str, m: &TriMesh) {
         asym <= 1e-12 * max_diag.max(1.0),
         "{name}: W not symmetric ({asym})"
     );
-    // PSD: x^T W x >= 0 for random and smooth x.
+    // PSD: x^T W x >= 0 for random x (a smoke test; the proof by inertia count is
+    // `cotangent_laplacian_is_psd_by_inertia_on_every_fixture` in spectral/tests/eigen.rs).
     for _ in 0..5 {
         let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
         let q: f64 = spmv(&w, &x).iter().zip(&x).map(|(a, b)| a * b).sum();
@@ -188,19 +189,22 @@ fn sphere_curvatures_are_analytic() {
 
 #[test]
 fn fixture_pairs_ground_truth_matches_analytic_maps() {
-    let p = fixtures::sphere_pair(3, 14, 28);
-    let img = p.ground_truth.images(&p.target);
-    let mut worst: f64 = 0.0;
-    for (x, y) in p.source.vertices().iter().zip(&img) {
-        let e = fixtures::bulge_map(*x);
-        let d = ((e[0] - y[0]).powi(2) + (e[1] - y[1]).powi(2) + (e[2] - y[2]).powi(2)).sqrt();
-        worst = worst.max(d);
+    // Only the chordal (tessellation) error of the target remains: O(h²), the sagitta h²κ/8 of
+    // an edge of length h on a surface of curvature κ (the bulge keeps κ below about 4), at two
+    // resolutions (an O(h) error would break the bound at the finer one).
+    for (sub, lat, lon) in [(3, 14, 28), (3, 28, 56)] {
+        let p = fixtures::sphere_pair(sub, lat, lon);
+        let img = p.ground_truth.images(&p.target);
+        let mut worst: f64 = 0.0;
+        for (x, y) in p.source.vertices().iter().zip(&img) {
+            let e = fixtures::bulge_map(*x);
+            let d = ((e[0] - y[0]).powi(2) + (e[1] - y[1]).powi(2) + (e[2] - y[2]).powi(2)).sqrt();
+            worst = worst.max(d);
+        }
+        let h = p.target.mean_edge_length();
+        assert!(worst < 0.5 * h * h, "worst {worst} against h² = {}", h * h);
     }
-    // Only the chordal (tessellation) error of the target remains.
-    assert!(
-        worst < 0.05 * p.target.mean_edge_length().max(0.1) * 10.0,
-        "worst {worst}"
-    );
+    let p = fixtures::sphere_pair(3, 14, 28);
     p.ground_truth.validate(&p.source, &p.target).unwrap();
     let q = fixtures::disk_pair(9, 12);
     q.ground_truth.validate(&q.source, &q.target).unwrap();
@@ -220,13 +224,9 @@ fn fixture_pairs_ground_truth_matches_analytic_maps() {
 }
 
 #[test]
+#[ignore = "needs the shared data (../shared/data or $NONISO_DATA); .ci/run runs it with --ignored"]
 fn real_single_meshes_satisfy_the_properties() {
-    let Some(dir) = data_dir() else {
-        eprintln!(
-            "shared data not found: skipping real-mesh properties (run cargo xtask data check)"
-        );
-        return;
-    };
+    let dir = data_dir().expect("the shared data (set NONISO_DATA to the folder holding single/)");
     let single = dir.join("single");
     let mut n = 0;
     for e in std::fs::read_dir(&single).unwrap().flatten() {

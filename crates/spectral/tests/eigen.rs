@@ -260,3 +260,33 @@ fn non_convergence_is_reported_in_info_not_as_an_error() {
     assert!(info.converged < 40);
     assert_eq!(info.residuals.len(), 40);
 }
+
+/// W is positive semi-definite with exactly one zero eigenvalue per connected component, on
+/// every generated fixture, by Sylvester's law of inertia (an LBLᵀ of W − τA): at τ slightly
+/// below 0 no eigenvalue lies below τ (no negative eigenvalue at all, however small its
+/// eigenvector's share of a random vector), and at τ between 0 and λ₂ exactly one per component
+/// does. Random quadratic forms, which large eigenvalues dominate, cannot show either.
+#[test]
+fn cotangent_laplacian_is_psd_by_inertia_on_every_fixture() {
+    use noniso_spectral::factor::{SymbolicPattern, inertia, shifted_matrix};
+    for (name, m) in noniso_mesh::fixtures::all_meshes() {
+        let w = noniso_mesh::operators::cotan_laplacian(&m);
+        let a = m.vertex_dual_areas();
+        // λ₂ of the unit-area mesh is O(1); scale the shifts by the mesh's area.
+        let s = m.total_area();
+        let b = LaplaceBasis::compute(&m, 2, &EigenOptions::default())
+            .unwrap()
+            .0;
+        let lambda2 = b.evals[1];
+        for (tau, expected) in [(-1e-9 / s, 0usize), (0.5 * lambda2, m.n_components())] {
+            let k = shifted_matrix(&w, a, tau);
+            let pat = SymbolicPattern::new(&k).unwrap();
+            let i = inertia(&pat, &k, faer::Par::Seq);
+            assert_eq!(i.zero, 0, "{name}: pivot breakdown at τ = {tau}");
+            assert_eq!(
+                i.negative, expected,
+                "{name}: eigenvalues below τ = {tau} (λ₂ = {lambda2})"
+            );
+        }
+    }
+}
