@@ -503,3 +503,44 @@ fn textured_obj_and_gltf_export() {
     assert_eq!(export::base64_encode(b"M"), "TQ==");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Normal transfer onto a curved target: the ellipsoid (axes 2, 1, 0.6) as a UV sphere, mapped
+/// from an icosphere tessellation of the same ellipsoid by the exact map; the pulled-back
+/// normals must follow the analytic normal (x/a², y/b², z/c²) of the image points, to within the
+/// discretization (the mean angle falls with the resolution), and be far from any constant.
+#[test]
+fn normal_transfer_follows_the_analytic_normals_of_a_curved_target() {
+    let axes = [2.0, 1.0, 0.6];
+    let mut means = Vec::new();
+    for (sub, lat, lon) in [(3, 16, 32), (3, 32, 64)] {
+        let p = noniso_mesh::fixtures::ellipsoid_pair(sub, lat, lon, axes);
+        let n = pull_back_normals(&p.ground_truth, &p.source, &p.target).unwrap();
+        let img = p.ground_truth.images(&p.target);
+        let mut sum = 0.0;
+        let mut worst: f64 = 0.0;
+        let mut spread = [0.0f64; 3];
+        for (q, m) in img.iter().zip(&n) {
+            let a = [
+                q[0] / (axes[0] * axes[0]),
+                q[1] / (axes[1] * axes[1]),
+                q[2] / (axes[2] * axes[2]),
+            ];
+            let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let c = (a[0] * m[0] + a[1] * m[1] + a[2] * m[2]) / l;
+            let angle = c.clamp(-1.0, 1.0).acos();
+            sum += angle;
+            worst = worst.max(angle);
+            for d in 0..3 {
+                spread[d] = spread[d].max(m[d].abs());
+            }
+        }
+        let mean = sum / n.len() as f64;
+        assert!(mean < 0.03, "mean angle {mean} rad");
+        assert!(worst < 0.3, "worst angle {worst} rad");
+        // Every axis direction occurs: not a constant field.
+        assert!(spread.iter().all(|&s| s > 0.95), "{spread:?}");
+        means.push(mean);
+    }
+    // O(h²): halving h divides the mean angle by about 4 (O(h) would give 2).
+    assert!(means[1] < 0.4 * means[0], "{means:?}");
+}
