@@ -698,3 +698,46 @@ fn options_that_would_write_unusable_outputs_are_refused() {
     assert!(!ok && err.contains("at least 1"), "{err}");
     assert!(!out_path.exists());
 }
+
+/// A write that fails midway (the file-size limit of `ulimit -f 1` stops it after 1 KiB, with
+/// SIGXFSZ ignored so the write returns EFBIG): the command exits with an error naming the file,
+/// the previous contents of the output are intact, and no temporary file is left beside it.
+#[cfg(unix)]
+#[test]
+fn a_write_failing_midway_keeps_the_old_output_and_leaves_no_temp() {
+    let dir = tmp("midway");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("basis.npz");
+    std::fs::write(&out, "old contents").unwrap();
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 1; exec \"$0\" basis -k 10 -o '{}' '{}'",
+        out.display(),
+        fixture("icosphere3.off").display()
+    );
+    let r = Command::new("bash")
+        .arg("-c")
+        .arg(&script)
+        .arg(env!("CARGO_BIN_EXE_noniso"))
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success(), "the limited write succeeded: {msg}");
+    assert!(msg.contains("basis.npz"), "{msg}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old contents");
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "basis.npz")
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+    // Without the limit the same command replaces the file (so the limit was what failed it).
+    let r = bin()
+        .args(["basis", "-k", "10", "-o"])
+        .arg(&out)
+        .arg(fixture("icosphere3.off"))
+        .output()
+        .unwrap();
+    assert!(r.status.success());
+    assert!(std::fs::metadata(&out).unwrap().len() > 1024);
+}
