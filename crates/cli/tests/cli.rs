@@ -372,23 +372,37 @@ fn classify_dataset(tag: &str, entries: &[(&str, &str)]) -> std::path::PathBuf {
     dir
 }
 
+/// A dataset folder of distinct generated shapes: blobs (ellipsoids and bumpy spheres, each
+/// with its own axes or amplitude) and rings (tori, each with its own radii), so that no test
+/// shape is a copy of a training shape.
+fn distinct_shapes_dataset(tag: &str) -> std::path::PathBuf {
+    use noniso_mesh::fixtures;
+    let dir = std::env::temp_dir().join(format!("noniso-cli-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shapes: Vec<(noniso_mesh::TriMesh, &str)> = vec![
+        (fixtures::ellipsoid(2, [1.0, 0.8, 0.6]), "blob"),
+        (fixtures::ellipsoid(2, [1.2, 1.0, 0.7]), "blob"),
+        (fixtures::bumpy_sphere(2, 0.1), "blob"),
+        (fixtures::bumpy_sphere(2, 0.2), "blob"),
+        (fixtures::torus(1.0, 0.35, 24, 12), "ring"),
+        (fixtures::torus(1.0, 0.45, 26, 12), "ring"),
+        (fixtures::torus(1.2, 0.3, 28, 10), "ring"),
+        (fixtures::torus(0.9, 0.4, 22, 12), "ring"),
+    ];
+    let mut labels = String::new();
+    for (i, (m, class)) in shapes.iter().enumerate() {
+        let name = format!("s{i}.off");
+        noniso_mesh::io::write_mesh(m, dir.join(&name)).unwrap();
+        labels.push_str(&format!("{name} {class}\n"));
+    }
+    std::fs::write(dir.join("labels.txt"), labels).unwrap();
+    dir
+}
+
 #[test]
 fn classify_train_then_eval_on_a_fixture_dataset() {
-    // Two classes of fixture meshes: spheres/ellipsoids vs tori, several copies each under
-    // different names (the split needs >= 2 per class).
-    let dir = classify_dataset(
-        "classify",
-        &[
-            ("ellipsoid.off", "blob"),
-            ("icosphere3.off", "blob"),
-            ("bumpy_sphere.off", "blob"),
-            ("ellipsoid.off", "blob"),
-            ("torus.off", "ring"),
-            ("torus.off", "ring"),
-            ("torus.off", "ring"),
-            ("torus.off", "ring"),
-        ],
-    );
+    // Two classes, four distinct shapes each; the stratified split holds out two of each.
+    let dir = distinct_shapes_dataset("classify");
     let model = dir.join("model.npz");
     let v = json(
         &bin()
@@ -406,7 +420,7 @@ fn classify_train_then_eval_on_a_fixture_dataset() {
                 "--siamese-epochs",
                 "1",
                 "--epochs",
-                "5",
+                "60",
                 "--json",
             ])
             .output()
@@ -429,8 +443,13 @@ fn classify_train_then_eval_on_a_fixture_dataset() {
             .unwrap(),
     );
     assert_eq!(e["n_test"], 4);
+    // Held-out shapes never seen in training, two classes of two each: the majority rate is
+    // 0.5, and a classifier that learned nothing cannot beat it.
     let acc = e["accuracy"].as_f64().unwrap();
-    assert!((0.0..=1.0).contains(&acc));
+    assert!(
+        acc > 0.5,
+        "accuracy {acc} on held-out shapes (majority rate 0.5)"
+    );
     assert!(e["retrieval"]["map"].as_f64().unwrap() > 0.0);
     assert_eq!(e["predictions"].as_array().unwrap().len(), 4);
     // Unknown feature and missing labels file: clear errors.

@@ -149,7 +149,7 @@ fn metric_learning_runs_inside_the_pipeline_and_is_saved() {
     let mut o = small_options();
     o.train.epochs = 3;
     o.metric_learning = Some(MetricLearning {
-        epochs: 3,
+        epochs: 6,
         margin: None,
         learning_rate: 1e-3,
         seed: 1,
@@ -168,8 +168,15 @@ fn metric_learning_runs_inside_the_pipeline_and_is_saved() {
         },
     )
     .unwrap();
-    assert_eq!(siamese_events, 3);
-    assert_eq!(report.siamese_losses.len(), 3);
+    assert_eq!(siamese_events, 6);
+    assert_eq!(report.siamese_losses.len(), 6);
+    // Learning lowers the contrastive loss (not only "D0 changed"): the per-epoch losses are
+    // over random pairs (§5.3) and noisy, so the best later epoch (the D0 that is kept) must be
+    // well below the first; the deterministic all-pairs decrease is proven in
+    // gw/tests/pipeline.rs (`siamese_training_decreases_the_hinge_loss`).
+    let l = &report.siamese_losses;
+    let best = l[1..].iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(best < 0.5 * l[0], "Siamese loss did not fall: {l:?}");
     // The automatic margin is the mean image distance between classes: positive.
     assert!(report.margin.unwrap() > 0.0);
     let d0 = model.d0.as_ref().expect("learned D0 stored");
@@ -258,5 +265,73 @@ fn labels_files_are_checked_and_splits_are_stratified() {
         assert_ne!(splits[0], splits[1]);
     }
     assert!(stratified_split(&labels, 1.0, 0).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Trains on `train` shapes with `labels` and returns the held-out accuracy.
+fn held_out_accuracy(shapes: &[PreparedShape], labels: &[usize], classes: &[String]) -> f64 {
+    let split = stratified_split(labels, 0.5, 3).unwrap();
+    let train: Vec<&PreparedShape> = split.train.iter().map(|&i| &shapes[i]).collect();
+    let train_labels: Vec<usize> = split.train.iter().map(|&i| labels[i]).collect();
+    let (model, _) = train_gwcnn(
+        &train,
+        &train_labels,
+        classes,
+        &["gc".into(), "cf".into()],
+        &small_options(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let all: Vec<&PreparedShape> = shapes.iter().collect();
+    let pred = predict(&model, &all, &|_, _| {}).unwrap();
+    let every: Vec<usize> = (0..shapes.len()).collect();
+    score(&pred, labels, &split.test, &every).accuracy
+}
+
+/// A pair of classes that the sign of the curvature does not tell apart: prolate ("cigar") and
+/// oblate ("lentil") ellipsoids, both positively curved everywhere, with varying proportions
+/// and resolutions; and the control: the same shapes with labels that ignore the geometry
+/// (alternating within each class), which no classifier can generalize.
+#[test]
+fn gwcnn_tells_prolate_from_oblate_ellipsoids_and_not_shuffled_labels() {
+    let dir = temp_dir("harder");
+    let mut items = Vec::new();
+    let mut labels = Vec::new();
+    for i in 0..8 {
+        let cigar = ellipsoid(
+            2 + (i % 2) as u32,
+            [1.0, 1.0 + 0.05 * i as f64, 2.0 + 0.15 * i as f64],
+        );
+        let lentil = ellipsoid(
+            2 + ((i + 1) % 2) as u32,
+            [1.0, 1.0 - 0.03 * i as f64, 0.35 + 0.03 * i as f64],
+        );
+        for (m, name, l) in [
+            (cigar, format!("cigar{i}.off"), 0usize),
+            (lentil, format!("lentil{i}.off"), 1),
+        ] {
+            write_mesh(&m, dir.join(&name)).unwrap();
+            items.push((dir.join(&name), name));
+            labels.push(l);
+        }
+    }
+    let shapes = prepare_shapes(&items, &small_prep(), &|_, _| {}).unwrap();
+    let classes = vec!["cigar".to_string(), "lentil".to_string()];
+    let real = held_out_accuracy(&shapes, &labels, &classes);
+    // Geometry-blind labels: within each true class, alternate shapes get label 0 and 1.
+    let shuffled: Vec<usize> = (0..labels.len()).map(|k| (k / 2) % 2).collect();
+    let control = held_out_accuracy(&shapes, &shuffled, &classes);
+    assert!(
+        real > 0.75,
+        "prolate vs oblate: accuracy {real} (majority rate 0.5)"
+    );
+    assert!(
+        control < real,
+        "the shuffled-label control ({control}) matched the real labels ({real})"
+    );
+    assert!(
+        control <= 0.75,
+        "geometry-blind labels were learned: {control}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
