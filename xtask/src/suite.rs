@@ -1,8 +1,11 @@
-//! `cargo xtask suite [--quick] [--only NAME]`: the integration suite. Each entry composes the
-//! crates end to end on real data and returns figures (errors, distortions, timings). Accuracy
-//! figures are compared with their floors in `xtask/suite_floors.json`; the suite fails when one
-//! is worse — regression protection for results, not only for code. Timings are printed, never
-//! checked.
+//! `cargo xtask suite [--quick] [--only NAME] [--record]`: the integration suite. Each entry
+//! composes the crates end to end on real data and returns figures (errors, distortions,
+//! timings). Accuracy figures are compared with their floors in `xtask/suite_floors.json`; the
+//! suite fails when one is worse — regression protection for results, not only for code.
+//! Evaluations of fixed published files are pinned two-sided (`"better": "pinned"`, within
+//! `tolerance` of the floor), so a bug that lowers an error fails as well. Each floor keeps the
+//! value measured when the suite was last recorded (`measured`, written by `--record`, which
+//! changes no floor), so the headroom can be read. Timings are printed, never checked.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -12,16 +15,19 @@ use noniso_mesh::geodesic::{FastMarching, HeatOptions, HeatSolver, dijkstra_dist
 use noniso_mesh::io::read_mesh_with;
 use noniso_mesh::sampling::{SamplingMetric, farthest_point_sampling};
 use noniso_mesh::{MeshOptions, TriMesh};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Whether larger or smaller values of a figure are better.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Better {
     /// Smaller is better (errors, distortions).
     Lower,
     /// Larger is better (accuracies, coverage).
     Higher,
+    /// Neither: the evaluation of fixed inputs (published map files) must stay within
+    /// `tolerance` of the floor on both sides.
+    Pinned,
 }
 
 /// One measured figure.
@@ -52,10 +58,16 @@ impl Figure {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, Serialize)]
 struct Floor {
     floor: f64,
     better: Better,
+    /// Two-sided tolerance of a pinned figure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tolerance: Option<f64>,
+    /// The value measured by the last `--record` run (headroom = floor − measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    measured: Option<f64>,
 }
 
 /// A suite entry.
@@ -109,6 +121,11 @@ pub fn entries() -> Vec<Entry> {
             name: "rhm.tosca_wksini",
             quick: true,
             run: rhm_tosca_wksini,
+        },
+        Entry {
+            name: "elastic.faust_zoomout",
+            quick: true,
+            run: elastic_faust_zoomout,
         },
         Entry {
             name: "dnd.faust_gt_deblur",
@@ -333,13 +350,15 @@ fn geodesics_cat_full(root: &Path) -> Result<Vec<Figure>, String> {
 
 pub fn run(args: &[&str]) -> Result<(), String> {
     let mut quick = false;
+    let mut record = false;
     let mut only: Option<String> = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match *a {
             "--quick" => quick = true,
+            "--record" => record = true,
             "--only" => only = Some(it.next().ok_or("--only needs a name")?.to_string()),
-            _ => return Err("usage: cargo xtask suite [--quick] [--only NAME]".into()),
+            _ => return Err("usage: cargo xtask suite [--quick] [--only NAME] [--record]".into()),
         }
     }
     let root = crate::data::data_root();
@@ -350,14 +369,14 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         ));
     }
     let floors_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("suite_floors.json");
-    let floors: BTreeMap<String, Floor> = serde_json::from_str(
+    let mut floors: BTreeMap<String, Floor> = serde_json::from_str(
         &std::fs::read_to_string(&floors_path)
             .map_err(|e| format!("{}: {e}", floors_path.display()))?,
     )
     .map_err(|e| format!("{}: {e}", floors_path.display()))?;
     let mut failures = Vec::new();
-    println!("| entry | figure | value | floor | status |");
-    println!("|---|---|---:|---:|---|");
+    println!("| entry | figure | value | floor | recorded | status |");
+    println!("|---|---|---:|---:|---:|---|");
     for e in entries() {
         if quick && !e.quick {
             continue;
@@ -369,7 +388,7 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         let figs = match (e.run)(&root) {
             Ok(f) => f,
             Err(err) => {
-                println!("| {} | — | — | — | ERROR: {err} |", e.name);
+                println!("| {} | — | — | — | — | ERROR: {err} |", e.name);
                 failures.push(format!("{}: {err}", e.name));
                 continue;
             }
@@ -379,6 +398,10 @@ pub fn run(args: &[&str]) -> Result<(), String> {
             t.elapsed().as_secs_f64(),
         ))) {
             let key = format!("{}/{}", e.name, f.name);
+            let recorded = floors
+                .get(&key)
+                .and_then(|fl| fl.measured)
+                .map_or("—".to_string(), |m| format!("{m:.6}"));
             let (floor_s, status) = match (f.is_timing, floors.get(&key)) {
                 (true, _) => ("—".to_string(), "timing".to_string()),
                 (false, None) => {
@@ -390,12 +413,21 @@ pub fn run(args: &[&str]) -> Result<(), String> {
                         && match fl.better {
                             Better::Lower => f.value <= fl.floor,
                             Better::Higher => f.value >= fl.floor,
+                            Better::Pinned => {
+                                (f.value - fl.floor).abs() <= fl.tolerance.unwrap_or(0.0)
+                            }
                         };
                     if !ok {
-                        failures.push(format!(
-                            "{key}: {} is worse than its floor {}",
-                            f.value, fl.floor
-                        ));
+                        failures.push(if fl.better == Better::Pinned {
+                            format!(
+                                "{key}: {} moved from its pinned value {} (tolerance {})",
+                                f.value,
+                                fl.floor,
+                                fl.tolerance.unwrap_or(0.0)
+                            )
+                        } else {
+                            format!("{key}: {} is worse than its floor {}", f.value, fl.floor)
+                        });
                     }
                     (
                         format!("{:.6}", fl.floor),
@@ -404,10 +436,24 @@ pub fn run(args: &[&str]) -> Result<(), String> {
                 }
             };
             println!(
-                "| {} | {} | {:.6} | {floor_s} | {status} |",
+                "| {} | {} | {:.6} | {floor_s} | {recorded} | {status} |",
                 e.name, f.name, f.value
             );
+            if record
+                && !f.is_timing
+                && let Some(fl) = floors.get_mut(&key)
+            {
+                fl.measured = Some(f.value);
+            }
         }
+    }
+    if record {
+        let text = serde_json::to_string_pretty(&floors).map_err(|e| e.to_string())? + "\n";
+        noniso_mesh::io::atomic_write(&floors_path, text.as_bytes()).map_err(|e| e.to_string())?;
+        eprintln!(
+            "suite: measured values recorded in {}",
+            floors_path.display()
+        );
     }
     if failures.is_empty() {
         Ok(())
@@ -525,6 +571,9 @@ fn dnd_bim_denoise(root: &Path) -> Result<Vec<Figure>, String> {
         Figure::accuracy("denoised_sym_mean", e1),
         Figure::accuracy("bim_conformal_median", c0),
         Figure::accuracy("denoised_conformal_median", c1),
+        // The gains over the published input: the error must not rise, the distortion must fall.
+        Figure::accuracy("denoised_minus_bim_sym_mean", e1 - e0),
+        Figure::accuracy("denoised_minus_bim_conformal_median", c1 - c0),
         Figure::timing("dnd_s", den.info.time_total_s),
     ])
 }
@@ -735,6 +784,52 @@ fn rhm_tosca_wksini(root: &Path) -> Result<Vec<Figure>, String> {
         ),
         Figure::accuracy("surface_coverage_deficit", 1.0 - r.surface_coverage),
         Figure::accuracy("energy_rise_at_fixed_beta", rise),
+        Figure::timing("run_s", t_run),
+    ])
+}
+
+/// Elastic correspondence (thesis ch. 4, the paper's defaults, bijective) on the first FAUST 5k
+/// test pair, from the pipeline's automatic ZoomOut map and its nearest-neighbour inverse
+/// (`zoomout,elastic`): the error must not rise above the start's while the conformal and area
+/// distortions fall.
+fn elastic_faust_zoomout(root: &Path) -> Result<Vec<Figure>, String> {
+    use noniso_eval::Dataset;
+    use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
+    use noniso_refine::Init;
+    let b =
+        BenchmarkPair::load(root, Dataset::Faust5k, "tr_reg_002", "tr_reg_007", 80).map_err(err)?;
+    let chain = Stage::parse_chain("zoomout,elastic").map_err(err)?;
+    let t = Instant::now();
+    let r = run(
+        &b.problem,
+        &Init::Automatic,
+        &chain,
+        &MatchOptions::default(),
+        &mut |_| {},
+    )
+    .map_err(err)?;
+    let t_run = t.elapsed().as_secs_f64();
+    let e0 = b.evaluate(&r.stage_maps[0]).map_err(err)?;
+    let e1 = b.evaluate_with(&r.map12, r.map21.as_ref()).map_err(err)?;
+    let g = |e: &noniso_eval::EvalReport| e.geodesic_error.as_ref().map_or(f64::NAN, |g| g.mean);
+    r.report.stages[1]
+        .elastic
+        .as_ref()
+        .ok_or("no elastic report")?;
+    Ok(vec![
+        Figure::accuracy("start_geodesic_error_mean", g(&e0)),
+        Figure::accuracy("geodesic_error_mean", g(&e1)),
+        Figure::accuracy("elastic_minus_start_geodesic_error", g(&e1) - g(&e0)),
+        Figure::accuracy("conformal_median", e1.conformal_distortion.median),
+        Figure::accuracy("area_distortion_median", e1.area_distortion.median),
+        Figure::accuracy(
+            "elastic_minus_start_conformal_median",
+            e1.conformal_distortion.median - e0.conformal_distortion.median,
+        ),
+        Figure::accuracy(
+            "reversibility_mean",
+            e1.reversibility.as_ref().map_or(f64::NAN, |x| x.mean),
+        ),
         Figure::timing("run_s", t_run),
     ])
 }
