@@ -34,6 +34,9 @@ pub fn run(id: &str, _args: &[&str]) -> R<()> {
     let (file, md) = match id {
         "fig4.5" => ("41_fig4.5", fig4_5()?),
         "fig4.8" => ("42_fig4.8", fig4_8()?),
+        "fig4.6" => ("43_fig4.6", fig4_6()?),
+        "fig4.15" => ("44_fig4.15", fig4_15()?),
+        "fig4.18" => ("45_fig4.18", fig4_18()?),
         _ => return Err(format!("unknown reproduction {id}")),
     };
     let md = format!(
@@ -293,5 +296,375 @@ fn fig4_8() -> R<String> {
         }
     }
     md += "\nSmall η keeps the shell near isometric: it covers the square by buckling out of the plane (x extent near 1, z extent large). Large η forbids bending: the shell stays flat and is compressed in the plane instead, as far as β pays for it (x extent between 1 and 2). Cosine bending is quartic in θ about a flat reference, so the transition needs η well above the paper's values for curved shapes.\n";
+    Ok(md)
+}
+
+/// The FAUST pair of the elastic figures, prepared by the pipeline, with its automatic ZoomOut
+/// start in both directions (forward map and nearest-neighbour inverse).
+fn faust_start(a: &str, b: &str) -> R<(noniso_match::BenchmarkPair, PreciseMap, PreciseMap, f64)> {
+    use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
+    let root = crate::data::data_root();
+    let bp = BenchmarkPair::load(&root, noniso_eval::Dataset::Faust5k, a, b, 80).map_err(s)?;
+    let t = Instant::now();
+    let z = run(
+        &bp.problem,
+        &noniso_refine::Init::Automatic,
+        &[Stage::ZoomOut],
+        &MatchOptions::default(),
+        &mut |_| {},
+    )
+    .map_err(s)?;
+    let (m1, m2) = (bp.problem.source().mesh(), bp.problem.target().mesh());
+    let inv = noniso_refine::problem::nearest_inverse(&z.map12, m1, m2).map_err(s)?;
+    let p12 = z.map12.to_precise(m2);
+    let p21 = inv.to_precise(m1);
+    Ok((bp, p12, p21, t.elapsed().as_secs_f64()))
+}
+
+fn eval_row(
+    bp: &noniso_match::BenchmarkPair,
+    name: &str,
+    p12: &PreciseMap,
+    p21: Option<&PreciseMap>,
+    secs: f64,
+) -> R<String> {
+    use noniso_mesh::PointwiseMap;
+    let r21 = p21.map(|p| PointwiseMap::Precise(p.clone()));
+    let e = bp
+        .evaluate_with(&PointwiseMap::Precise(p12.clone()), r21.as_ref())
+        .map_err(s)?;
+    Ok(format!(
+        "| {name} | {:.4} | {:.4} | {:.4} | {:.3} | {} | {:.1} |",
+        e.geodesic_error.as_ref().map_or(f64::NAN, |g| g.mean),
+        e.conformal_distortion.median,
+        e.area_distortion.median,
+        e.mean_curvature_error,
+        e.reversibility
+            .as_ref()
+            .map_or("–".into(), |x| format!("{:.4}", x.mean)),
+        secs
+    ))
+}
+
+fn transfer_png(name: &str, map: &PreciseMap, m1: &TriMesh, m2: &TriMesh) -> R<String> {
+    let ro = RenderOptions::new(300, 300, View::Front);
+    let img =
+        noniso_viz::texture_transfer_image(map, m1, m2, &noniso_viz::Checkerboard::default(), &ro)
+            .map_err(s)?;
+    std::fs::create_dir_all(figures()).map_err(s)?;
+    let f = format!("{name}.png");
+    img.write_png(figures().join(&f)).map_err(s)?;
+    Ok(f)
+}
+
+const TABLE_HEAD: &str = "| map | geodesic_error.mean | conformal_distortion.median | area_distortion.median | mean_curvature_error | reversibility.mean | seconds |\n|---|---:|---:|---:|---:|---:|---:|\n";
+
+/// fig4.6: Discrete Shells (4.8) against cosine (4.9) bending from the same start.
+pub fn fig4_6() -> R<String> {
+    let (a, b) = ("tr_reg_002", "tr_reg_007");
+    let (bp, p12, p21, t0) = faust_start(a, b)?;
+    let p = &bp.problem;
+    let (m1, m2) = (p.source().mesh(), p.target().mesh());
+    let mut md = format!(
+        "## fig4.6: Discrete Shells against cosine bending (thesis §4.3.2)\n\nFAUST 5k {a} → {b}, bijective model with the paper's defaults (α = 20, η = 0.002, β 1e3 → 2e5 over 200 of K = 300, γ = 2e4), both from the automatic ZoomOut map and its nearest-neighbour inverse; only the bending energy differs. The thesis finds the two results \"very similar\"; the cosine energy is the one that cannot jump when faces pass through each other (fig4.5).\n\n{TABLE_HEAD}"
+    );
+    md += &eval_row(&bp, "start: automatic → zoomout", &p12, Some(&p21), t0)?;
+    md.push('\n');
+    let start = ElasticStart {
+        p12: p12.clone(),
+        p21: Some(p21.clone()),
+        v12: None,
+        v21: None,
+    };
+    let mut renders = vec![format!(
+        "![](figures/{})",
+        transfer_png("fig4.6_start", &p12, m1, m2)?
+    )];
+    for (kind, tag) in [
+        (Bending::DiscreteShells, "discrete_shells"),
+        (Bending::Cosine, "cosine"),
+    ] {
+        let mut o = ElasticOptions::default();
+        o.bending = kind;
+        let t = Instant::now();
+        let r = noniso_refine::elastic::elastic(p, &start, &o).map_err(s)?;
+        let secs = t.elapsed().as_secs_f64();
+        md += &eval_row(
+            &bp,
+            &format!("elastic, {tag} ({} outer iterations)", r.info.iterations),
+            &r.map12,
+            r.map21.as_ref(),
+            secs,
+        )?;
+        md.push('\n');
+        renders.push(format!(
+            "![](figures/{})",
+            transfer_png(&format!("fig4.6_{tag}"), &r.map12, m1, m2)?
+        ));
+    }
+    let _ = writeln!(
+        md,
+        "\nTexture transfer (target | source), start, Discrete Shells, cosine:\n\n{}\n",
+        renders.join(" ")
+    );
+    Ok(md)
+}
+
+/// The part of `mesh` within geodesic distance `r` of vertex `seed`: the faces whose three
+/// corners are inside, re-indexed; returns it and the original vertex of each part vertex.
+fn geodesic_patch(mesh: &TriMesh, seed: u32, r: f64) -> R<(TriMesh, Vec<u32>)> {
+    let d = noniso_mesh::geodesic::FastMarching::new(mesh).distances_from_vertices(&[seed]);
+    let faces: Vec<[u32; 3]> = mesh
+        .faces()
+        .iter()
+        .filter(|f| f.iter().all(|&v| d[v as usize] <= r))
+        .copied()
+        .collect();
+    let mut keep: Vec<u32> = faces.iter().flatten().copied().collect();
+    keep.sort_unstable();
+    keep.dedup();
+    let mut new_of = vec![u32::MAX; mesh.n_vertices()];
+    for (n, &o) in keep.iter().enumerate() {
+        new_of[o as usize] = n as u32;
+    }
+    let part = TriMesh::new(
+        keep.iter().map(|&v| mesh.vertices()[v as usize]).collect(),
+        faces
+            .iter()
+            .map(|f| f.map(|v| new_of[v as usize]))
+            .collect(),
+    )
+    .map_err(s)?;
+    Ok((part, keep))
+}
+
+/// fig4.15: partial matching of a cut part of a shape to the whole.
+pub fn fig4_15() -> R<String> {
+    let root = crate::data::data_root();
+    let path = root.join("faust_5k/vtx_5k/tr_reg_000.off");
+    let whole = noniso_mesh::io::read_mesh(&path).map_err(s)?;
+    // The part: the head and shoulders (within 35 % of the largest geodesic distance from the
+    // top of the head).
+    let seed = (0..whole.n_vertices())
+        .max_by(|&i, &j| whole.vertices()[i][1].total_cmp(&whole.vertices()[j][1]))
+        .unwrap_or(0) as u32;
+    let dmax = noniso_mesh::geodesic::FastMarching::new(&whole)
+        .distances_from_vertices(&[seed])
+        .into_iter()
+        .fold(0.0, f64::max);
+    let (part, orig) = geodesic_patch(&whole, seed, 0.35 * dmax)?;
+    if part.n_components() != 1 {
+        return Err(format!(
+            "the cut part has {} components",
+            part.n_components()
+        ));
+    }
+    // Ground truth: each part vertex is its original vertex.
+    let gt: Vec<[f64; 3]> = orig.iter().map(|&v| whole.vertices()[v as usize]).collect();
+    // The start (§4.5.2): the part rotated by 12° about its centroid and shifted, projected
+    // onto the whole.
+    let c = part.centroid();
+    let (ca, sa) = (12f64.to_radians().cos(), 12f64.to_radians().sin());
+    let h = whole.mean_edge_length();
+    let moved: Vec<[f64; 3]> = part
+        .vertices()
+        .iter()
+        .map(|p| {
+            let q = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+            [
+                c[0] + ca * q[0] - sa * q[1] + 2.0 * h,
+                c[1] + sa * q[0] + ca * q[1],
+                c[2] + q[2] + 2.0 * h,
+            ]
+        })
+        .collect();
+    let proj = noniso_project::ProjectionTarget::new(
+        noniso_project::EmbeddedMesh::from_trimesh(&whole).map_err(s)?,
+        &noniso_project::ProjectOptions::default(),
+    );
+    let q: Vec<f64> = moved.iter().flatten().copied().collect();
+    let p12 = PreciseMap {
+        points: proj.project(&q).map_err(s)?.points,
+    };
+    let err = |m: &PreciseMap| -> f64 {
+        let img = m.images(&whole);
+        img.iter()
+            .zip(&gt)
+            .map(|(a, b)| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .sum::<f64>()
+            / img.len() as f64
+            / whole.total_area().sqrt()
+    };
+    let conformal = |m: &PreciseMap| -> R<f64> {
+        Ok(noniso_eval::conformal_distortion(
+            &part,
+            &whole,
+            &noniso_eval::MapPoints::from_precise(m),
+            &noniso_eval::DistortionOptions::default(),
+        )
+        .map_err(s)?
+        .median)
+    };
+    let mut o = ElasticOptions::default()
+        .with_model(Model::Injective)
+        .with_eta(0.1);
+    o.partial = true;
+    let t = Instant::now();
+    let r = ElasticSolver::new(
+        ElasticProblem {
+            mesh1: &part,
+            mesh2: &whole,
+        },
+        &o,
+    )
+    .map_err(s)?
+    .run(
+        &ElasticStart {
+            p12: p12.clone(),
+            p21: None,
+            v12: Some(moved.clone()),
+            v21: None,
+        },
+        &mut |_| {},
+    )
+    .map_err(s)?;
+    let secs = t.elapsed().as_secs_f64();
+    let mut md = format!(
+        "## fig4.15: partial matching (thesis §4.5.2)\n\nThe head and shoulders of FAUST 5k tr_reg_000 ({} of {} vertices: within 35 % of the largest geodesic distance from the top of the head) matched to the whole shape with the partial variant: the injective model (4.4) without unit-area scaling, α/s and β/(s s₂), α = 20, η = 0.1, β 1e3 → 2e5 over 200 iterations (§4.5.2). The start, as in the thesis: the part rotated by 12° about its centroid and shifted by two mean edge lengths, then projected onto the whole. The exact answer is known (every part vertex is its own original vertex): error = mean distance in R³ to it ÷ √area of the whole.\n\n| map | error | conformal_distortion.median | outer iterations | seconds |\n|---|---:|---:|---:|---:|\n",
+        part.n_vertices(),
+        whole.n_vertices()
+    );
+    let _ = writeln!(
+        md,
+        "| start (rotated part projected) | {:.4} | {:.4} | – | – |",
+        err(&p12),
+        conformal(&p12)?
+    );
+    let _ = writeln!(
+        md,
+        "| elastic (partial, injective) | {:.4} | {:.4} | {} | {secs:.1} |",
+        err(&r.map12),
+        conformal(&r.map12)?,
+        r.info.iterations
+    );
+    let f = transfer_png("fig4.15_elastic", &r.map12, &part, &whole)?;
+    let f0 = transfer_png("fig4.15_start", &p12, &part, &whole)?;
+    let _ = writeln!(
+        md,
+        "\nTexture transfer (whole | part), start and result:\n\n![](figures/{f0}) ![](figures/{f})\n"
+    );
+    Ok(md)
+}
+
+/// fig4.18: the input of shape interpolation from an elastic map: M2 remeshed with M1's
+/// connectivity (P12 V2), written as OBJ, with renders of the source, the remeshed target and
+/// linear blends (1 − t) V1 + t P12 V2 as a preview (the thesis interpolates with [HRS+14]).
+pub fn fig4_18() -> R<String> {
+    let (a, b) = ("tr_reg_002", "tr_reg_007");
+    let (bp, p12, p21, _) = faust_start(a, b)?;
+    let p = &bp.problem;
+    let (m1, m2) = (p.source().mesh(), p.target().mesh());
+    let t = Instant::now();
+    let r = noniso_refine::elastic::elastic(
+        p,
+        &ElasticStart {
+            p12,
+            p21: Some(p21),
+            v12: None,
+            v21: None,
+        },
+        &ElasticOptions::default(),
+    )
+    .map_err(s)?;
+    let secs = t.elapsed().as_secs_f64();
+    let mut img = r.map12.images(m2);
+    let zero_area = |img: &[[f64; 3]]| -> Vec<u32> {
+        let mut bad = Vec::new();
+        for f in m1.faces() {
+            let q = |v: u32| img[v as usize];
+            let (p0, p1, p2) = (q(f[0]), q(f[1]), q(f[2]));
+            let u = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+            let w = [p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]];
+            let c = [
+                u[1] * w[2] - u[2] * w[1],
+                u[2] * w[0] - u[0] * w[2],
+                u[0] * w[1] - u[1] * w[0],
+            ];
+            if 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() < 1e-12 {
+                bad.extend_from_slice(f);
+            }
+        }
+        bad.sort_unstable();
+        bad.dedup();
+        bad
+    };
+    let degenerate = zero_area(&img).len();
+    // §3.4.7: move the vertices of zero-area faces to their 1-ring average until none is left.
+    let nb = m1.vertex_neighbors();
+    let mut rounds = 0;
+    let mut moved = std::collections::BTreeSet::new();
+    loop {
+        let bad = zero_area(&img);
+        if bad.is_empty() || rounds == 50 {
+            break;
+        }
+        for v in bad {
+            let ring = nb.of(v as usize);
+            let mut c = [0.0; 3];
+            for &u in ring {
+                for d in 0..3 {
+                    c[d] += img[u as usize][d] / ring.len() as f64;
+                }
+            }
+            img[v as usize] = c;
+            moved.insert(v);
+        }
+        rounds += 1;
+    }
+    let remeshed = flatten(&img);
+    let x1 = flatten(m1.vertices());
+    let out_dir = crate::pyenv::workspace_root()
+        .join("target")
+        .join("repro-elastic");
+    std::fs::create_dir_all(&out_dir).map_err(s)?;
+    let mut md = format!(
+        "## fig4.18: shape interpolation input from the elastic map (thesis §4.5)\n\nFAUST 5k {a} → {b}, elastic with the paper's defaults ({} outer iterations, {secs:.1} s) from the automatic ZoomOut start. The target remeshed with the source's connectivity, P12 V2, is the input of shell interpolation [HRS+14] (not implemented here); the renders show the source, linear blends (1 − t) V1 + t P12 V2 as a preview, and the remeshed target. ",
+        r.info.iterations
+    );
+    let _ = write!(
+        md,
+        "Vertices of zero-area faces in P12 V2: {degenerate} of {}; as in §3.4.7 they were moved to their 1-ring average ({} vertices, {rounds} rounds) until no face had zero area{}.\n\n",
+        m1.n_vertices(),
+        moved.len(),
+        if zero_area(&img).is_empty() {
+            ""
+        } else {
+            " (some remain)"
+        }
+    );
+    let mut row = Vec::new();
+    for (k, tt) in [0.0, 0.25, 0.5, 0.75, 1.0].iter().enumerate() {
+        let x: Vec<f64> = x1
+            .iter()
+            .zip(&remeshed)
+            .map(|(p, q)| (1.0 - tt) * p + tt * q)
+            .collect();
+        let f = render(&format!("fig4.18_t{k}"), m1, &x, View::Front)?;
+        row.push(format!("t = {tt}: {}", link(f)));
+    }
+    if let Ok(mesh) = TriMesh::new(img.clone(), m1.faces().to_vec()) {
+        let obj = out_dir.join(format!("{b}_remeshed_as_{a}.obj"));
+        noniso_mesh::io::write_mesh(&mesh, &obj).map_err(s)?;
+        let _ = writeln!(
+            md,
+            "The remeshed target is written to `target/repro-elastic/{b}_remeshed_as_{a}.obj` ({} vertices, {} faces, the source's triangles).\n",
+            mesh.n_vertices(),
+            mesh.n_faces()
+        );
+    }
+    md += &row.join("\n\n");
+    md.push('\n');
     Ok(md)
 }
