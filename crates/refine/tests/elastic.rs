@@ -21,7 +21,10 @@ fn noisy(x: &[f64], amp: f64, seed: u64) -> Vec<f64> {
 }
 
 /// Max over coordinates of |analytic − central difference| relative to the gradient's scale.
-fn fd_error(f: &dyn Fn(&[f64], Option<&mut [f64]>) -> f64, x: &[f64]) -> f64 {
+/// An energy with an optional gradient output.
+type EnergyFn<'a> = dyn Fn(&[f64], Option<&mut [f64]>) -> f64 + 'a;
+
+fn fd_error(f: &EnergyFn<'_>, x: &[f64]) -> f64 {
     let mut g = vec![0.0; x.len()];
     f(x, Some(&mut g));
     let h = 1e-6;

@@ -187,7 +187,7 @@ pub fn minimize<O: Objective>(obj: &mut O, x: &mut [f64], o: &LbfgsOptions) -> L
             *dj = -*dj;
         }
         let mut dphi0 = dotp(&g, &d);
-        if !(dphi0 < 0.0) {
+        if dphi0.is_nan() || dphi0 >= 0.0 {
             // Not a descent direction (a stale memory): restart with steepest descent.
             s_hist.clear();
             y_hist.clear();

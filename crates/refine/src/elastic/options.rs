@@ -187,7 +187,7 @@ impl ElasticOptions {
         if self.outer_iterations == 0 {
             return bad("outer_iterations (K, Alg. 4.1)", "0".into(), "at least 1");
         }
-        if !nonneg(self.tol) || !(self.degenerate >= 0.0 && self.degenerate < 1.0) {
+        if !(nonneg(self.tol) && (0.0..1.0).contains(&self.degenerate)) {
             return bad(
                 "tol / degenerate",
                 format!("{} / {}", self.tol, self.degenerate),
