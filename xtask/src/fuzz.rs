@@ -211,6 +211,43 @@ fn generated(tmp: &Path) -> Result<Vec<Reader>, String> {
         )
         .map_err(s)
     })?;
+    // A real (untrained) model file, so the model reader's own fields are mutated, not only the
+    // container.
+    let model = bytes_of("seed_model.npz", &|p| {
+        use noniso_gwcnn::cnn::{Cnn, CnnConfig};
+        use noniso_gwcnn::pipeline::{
+            DistanceKind, GridKind, GwcnnModel, Representation, Standardizer,
+        };
+        let cnn = Cnn::new(CnnConfig {
+            in_channels: 2,
+            side: 8,
+            num_classes: 2,
+            channels: vec![2, 2],
+            hidden: 4,
+            dropout: 0.0,
+            seed: 1,
+        })
+        .map_err(s)?;
+        GwcnnModel {
+            representation: Representation::Gw,
+            classes: vec!["a".into(), "b".into()],
+            features: vec!["gc".into(), "cf".into()],
+            points: 16,
+            distance: DistanceKind::Geodesic,
+            grid: GridKind::Distorted,
+            side: 8,
+            d0: None,
+            standardizer: Standardizer {
+                mean: vec![0.0, 1.0],
+                std: vec![1.0, 2.0],
+            },
+            cnn,
+            train_names: vec!["x.off".into(), "y.off".into()],
+            margin: Some(1.5),
+        }
+        .save(p)
+        .map_err(s)
+    })?;
     Ok(vec![
         Reader {
             name: "OFF",
@@ -282,7 +319,7 @@ fn generated(tmp: &Path) -> Result<Vec<Reader>, String> {
             name: "model .npz",
             ext: "npz",
             read: read_model,
-            seeds: vec![npz],
+            seeds: vec![model, npz],
         },
     ])
 }

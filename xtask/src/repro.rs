@@ -71,14 +71,14 @@ pub fn run(args: &[&str]) -> Result<(), String> {
         ["auto-start", rest @ ..] => crate::repro_auto::run_repro(rest),
         ["rhm", rest @ ..] => crate::repro_rhm::run_repro(rest),
         ["elastic", rest @ ..] => crate::repro_elastic::run_repro(rest),
-        [id @ ("fig4.5" | "fig4.6" | "fig4.8" | "fig4.15" | "fig4.18"), rest @ ..] => crate::repro_elastic_figs::run(id, rest),
+        [id @ ("fig4.5" | "fig4.6" | "fig4.7" | "fig4.8" | "fig4.15" | "fig4.18"), rest @ ..] => crate::repro_elastic_figs::run(id, rest),
         ["fig3.6", rest @ ..] => crate::repro_rhm_lm::run_repro(rest),
         ["fig3.10", rest @ ..] => crate::repro_rhm_more::fig3_10(rest),
         ["fig3.14", rest @ ..] => crate::repro_rhm_more::fig3_14(rest),
         [id @ ("fig3.1" | "fig3.2" | "fig3.3" | "fig3.4" | "fig3.13"), rest @ ..] => crate::repro_rhm_figs::run(id, rest),
         [id @ ("fig5.2" | "fig5.4" | "fig5.8" | "fig5.9" | "table5"), rest @ ..] => crate::repro_gw::run(id, rest),
         [id, rest @ ..] => crate::repro_dnd::run(id, rest),
-        [] => Err("usage: cargo xtask repro <baselines|fig2.2|fig2.3|fig2.5|fig2.9|fig2.11|sec2.3.2|heads|match|auto-start|rhm|fig3.1|fig3.2|fig3.3|fig3.4|fig3.6|fig3.10|fig3.13|fig3.14|elastic|fig4.5|fig4.6|fig4.8|fig4.15|fig4.18|fig5.2|fig5.4|fig5.8|fig5.9|table5> [options]".into()),
+        [] => Err("usage: cargo xtask repro <baselines|fig2.2|fig2.3|fig2.5|fig2.9|fig2.11|sec2.3.2|heads|match|auto-start|rhm|fig3.1|fig3.2|fig3.3|fig3.4|fig3.6|fig3.10|fig3.13|fig3.14|elastic|fig4.5|fig4.6|fig4.7|fig4.8|fig4.15|fig4.18|fig5.2|fig5.4|fig5.8|fig5.9|table5> [options]".into()),
     }
 }
 

@@ -35,6 +35,7 @@ pub fn run(id: &str, _args: &[&str]) -> R<()> {
         "fig4.5" => ("41_fig4.5", fig4_5()?),
         "fig4.8" => ("42_fig4.8", fig4_8()?),
         "fig4.6" => ("43_fig4.6", fig4_6()?),
+        "fig4.7" => ("46_fig4.7", fig4_7()?),
         "fig4.15" => ("44_fig4.15", fig4_15()?),
         "fig4.18" => ("45_fig4.18", fig4_18()?),
         _ => return Err(format!("unknown reproduction {id}")),
@@ -666,5 +667,121 @@ pub fn fig4_18() -> R<String> {
     }
     md += &row.join("\n\n");
     md.push('\n');
+    Ok(md)
+}
+
+/// fig4.7: robustness to the initialization: the same pair from a precise start, the start
+/// snapped to the nearest target vertices (NN), and the start moved by random walks of 1 and 3
+/// rings along the target's edges (our substitute for the thesis's area-preserving vector-field
+/// flows, which are not available); where the final maps land relative to each other.
+pub fn fig4_7() -> R<String> {
+    use noniso_match::{MatchOptions, Stage, run};
+    use noniso_mesh::PointwiseMap;
+    let root = crate::data::data_root();
+    let paths = noniso_eval::DatasetPaths::new(&root, noniso_eval::Dataset::Faust5k);
+    let pairs = noniso_eval::read_test_pairs(paths.test_pairs()).map_err(s)?;
+    let subject = |n: &str| {
+        n.rsplit('_')
+            .next()
+            .and_then(|x| x.parse::<usize>().ok())
+            .map(|i| i / 10)
+    };
+    let (a, b) = pairs
+        .iter()
+        .find(|(a, b)| subject(a) != subject(b))
+        .cloned()
+        .ok_or("no inter-subject pair")?;
+    let bp = noniso_match::BenchmarkPair::load(&root, noniso_eval::Dataset::Faust5k, &a, &b, 80)
+        .map_err(s)?;
+    let p = &bp.problem;
+    let (m1, m2) = (p.source().mesh(), p.target().mesh());
+    // The precise start: automatic ZoomOut then DND (a smooth precise map, as HOT's would be).
+    let z = run(
+        p,
+        &noniso_refine::Init::Automatic,
+        &Stage::parse_chain("zoomout,dnd").map_err(s)?,
+        &MatchOptions::default(),
+        &mut |_| {},
+    )
+    .map_err(s)?;
+    let base = z.map12.to_precise(m2);
+    let starts: Vec<(&str, PreciseMap)> = vec![
+        ("precise start (automatic → zoomout,dnd)", base.clone()),
+        (
+            "snapped to the nearest vertices (NN)",
+            noniso_mesh::fixtures::ring_noise(&base, m2, 0, 1),
+        ),
+        (
+            "random walk of 1 ring",
+            noniso_mesh::fixtures::ring_noise(&base, m2, 1, 2),
+        ),
+        (
+            "random walk of 3 rings",
+            noniso_mesh::fixtures::ring_noise(&base, m2, 3, 3),
+        ),
+    ];
+    let mut md = format!(
+        "## fig4.7: robustness to the initialization (thesis §4.4.2)\n\nFAUST 5k {a} → {b} (inter-subject), bijective model, α = 20, η = 0.002 (the thesis's value for the NN start), β 1e3 → 2e5 over 200 of K = 300, γ = 2e4; each start with its nearest-neighbour inverse. The thesis perturbs a HOT map by an area-preserving vector-field flow (short and long) and by snapping to vertices; HOT and the flows are not available, so the base is ZoomOut + DND and the perturbations are random walks along target edges (not smooth, not area-preserving). Distance to the base result: mean R³ distance between the final images ÷ √area of M2.\n\n| start | start error | final error | final conformal_distortion.median | distance to the base result | outer iterations | seconds |\n|---|---:|---:|---:|---:|---:|---:|\n"
+    );
+    let mut base_img: Option<Vec<[f64; 3]>> = None;
+    let sa = m2.total_area().sqrt();
+    let mut renders = Vec::new();
+    for (k, (name, p12)) in starts.iter().enumerate() {
+        let inv =
+            noniso_refine::problem::nearest_inverse(&PointwiseMap::Precise(p12.clone()), m1, m2)
+                .map_err(s)?;
+        let t = Instant::now();
+        let r = noniso_refine::elastic::elastic(
+            p,
+            &ElasticStart {
+                p12: p12.clone(),
+                p21: Some(inv.to_precise(m1)),
+                v12: None,
+                v21: None,
+            },
+            &ElasticOptions::default(),
+        )
+        .map_err(s)?;
+        let secs = t.elapsed().as_secs_f64();
+        let e0 = bp
+            .evaluate(&PointwiseMap::Precise(p12.clone()))
+            .map_err(s)?;
+        let e1 = bp
+            .evaluate(&PointwiseMap::Precise(r.map12.clone()))
+            .map_err(s)?;
+        let img = r.map12.images(m2);
+        let dist = base_img.as_ref().map_or(0.0, |bi| {
+            img.iter()
+                .zip(bi)
+                .map(|(p, q)| {
+                    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+                })
+                .sum::<f64>()
+                / img.len() as f64
+                / sa
+        });
+        if base_img.is_none() {
+            base_img = Some(img);
+        }
+        let g =
+            |e: &noniso_eval::EvalReport| e.geodesic_error.as_ref().map_or(f64::NAN, |g| g.mean);
+        let _ = writeln!(
+            md,
+            "| {name} | {:.4} | {:.4} | {:.4} | {dist:.4} | {} | {secs:.1} |",
+            g(&e0),
+            g(&e1),
+            e1.conformal_distortion.median,
+            r.info.iterations
+        );
+        renders.push(format!(
+            "![](figures/{})",
+            transfer_png(&format!("fig4.7_{k}"), &r.map12, m1, m2)?
+        ));
+    }
+    let _ = writeln!(
+        md,
+        "\nTexture transfer of the four results (target | source):\n\n{}\n",
+        renders.join(" ")
+    );
     Ok(md)
 }
