@@ -352,43 +352,29 @@ fn rhm_stage(
         stress_source: out.embeddings.0.stress,
         stress_target: out.embeddings.1.stress,
     };
-    let seconds = t.elapsed().as_secs_f64();
-    let rev = rev.get_or_insert_with(|| Chain {
-        map: None,
-        fmap: None,
-        stage_maps: Vec::new(),
-        init: InitReport {
-            kind: "rhm",
-            k: None,
-            seconds: 0.0,
-        },
-        stages: Vec::new(),
-    });
-    for (chain, map, secs) in [
-        (&mut *fwd, r.map12.clone(), seconds),
-        (rev, r.map21.clone(), 0.0),
-    ] {
-        chain.stages.push(StageReport {
-            method: Stage::Rhm,
-            input,
-            output: "precise",
-            recovery: "precise",
-            k1: 0,
-            k2: 0,
-            recoveries: r.info.iterations,
-            energy_first: details.energy_first,
-            energy_last: details.energy_last,
-            changed_last: 0,
-            faces_examined_mean: None,
-            rhm: Some(details.clone()),
-            elastic: None,
-            seconds: secs,
-        });
-        let m = PointwiseMap::Precise(map);
-        chain.stage_maps.push(m.clone());
-        chain.map = Some(m);
-        chain.fmap = None;
-    }
+    let report = StageReport {
+        method: Stage::Rhm,
+        input,
+        output: "precise",
+        recovery: "precise",
+        k1: 0,
+        k2: 0,
+        recoveries: r.info.iterations,
+        energy_first: details.energy_first,
+        energy_last: details.energy_last,
+        changed_last: 0,
+        faces_examined_mean: None,
+        rhm: Some(details),
+        elastic: None,
+        seconds: t.elapsed().as_secs_f64(),
+    };
+    record_joint(
+        fwd,
+        rev,
+        report,
+        PointwiseMap::Precise(r.map12.clone()),
+        PointwiseMap::Precise(r.map21.clone()),
+    );
     Ok(())
 }
 
@@ -440,45 +426,64 @@ fn elastic_stage(
         eval_s: r.info.time_eval_s,
         evaluations: r.info.evaluations,
     };
-    let seconds = t.elapsed().as_secs_f64();
+    let report = StageReport {
+        method: Stage::Elastic,
+        input: "map",
+        output: "precise",
+        recovery: "precise",
+        k1: 0,
+        k2: 0,
+        recoveries: r.info.iterations,
+        energy_first: details.energy_first,
+        energy_last: details.energy_last,
+        changed_last: 0,
+        faces_examined_mean: None,
+        rhm: None,
+        elastic: Some(details),
+        seconds: t.elapsed().as_secs_f64(),
+    };
+    // The injective model leaves M2 → M1 as it was.
+    let map21_out = r.map21.clone().map(PointwiseMap::Precise).unwrap_or(map21);
+    record_joint(
+        fwd,
+        rev,
+        report,
+        PointwiseMap::Precise(r.map12.clone()),
+        map21_out,
+    );
+    Ok(())
+}
+
+/// Records a joint stage (`rhm`, `elastic`) in both chains: its report (its time counts once,
+/// in the forward chain) and its maps; the reverse chain starts here when there was none.
+fn record_joint(
+    fwd: &mut Chain,
+    rev: &mut Option<Chain>,
+    report: StageReport,
+    map12: PointwiseMap,
+    map21: PointwiseMap,
+) {
     let rev = rev.get_or_insert_with(|| Chain {
         map: None,
         fmap: None,
         stage_maps: Vec::new(),
         init: InitReport {
-            kind: "elastic",
+            kind: report.method.name(),
             k: None,
             seconds: 0.0,
         },
         stages: Vec::new(),
     });
-    // The injective model leaves M2 → M1 as it was.
-    let map21_out = r.map21.clone().map(PointwiseMap::Precise).unwrap_or(map21);
-    for (chain, map, secs) in [
-        (&mut *fwd, PointwiseMap::Precise(r.map12.clone()), seconds),
-        (rev, map21_out, 0.0),
-    ] {
-        chain.stages.push(StageReport {
-            method: Stage::Elastic,
-            input: "map",
-            output: "precise",
-            recovery: "precise",
-            k1: 0,
-            k2: 0,
-            recoveries: r.info.iterations,
-            energy_first: details.energy_first,
-            energy_last: details.energy_last,
-            changed_last: 0,
-            faces_examined_mean: None,
-            rhm: None,
-            elastic: Some(details.clone()),
-            seconds: secs,
-        });
+    let reverse_report = StageReport {
+        seconds: 0.0,
+        ..report.clone()
+    };
+    for (chain, map, rep) in [(fwd, map12, report), (rev, map21, reverse_report)] {
+        chain.stages.push(rep);
         chain.stage_maps.push(map.clone());
         chain.map = Some(map);
         chain.fmap = None;
     }
-    Ok(())
 }
 
 fn step(
