@@ -97,15 +97,7 @@ fn edge_stats(mesh: &TriMesh, x: &[f64]) -> (f64, f64, usize) {
             max = max.max(r.abs());
             n += 1;
         }
-        let (p0, p1, p2) = (at(f[0]), at(f[1]), at(f[2]));
-        let u = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
-        let w = [p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]];
-        let c = [
-            u[1] * w[2] - u[2] * w[1],
-            u[2] * w[0] - u[0] * w[2],
-            u[0] * w[1] - u[1] * w[0],
-        ];
-        let a = 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let a = noniso_mesh::geometry::triangle_area(at(f[0]), at(f[1]), at(f[2]));
         if a < 1e-3 * mesh.face_areas()[t] {
             collapsed += 1;
         }
@@ -585,15 +577,7 @@ pub fn fig4_18() -> R<String> {
         let mut bad = Vec::new();
         for f in m1.faces() {
             let q = |v: u32| img[v as usize];
-            let (p0, p1, p2) = (q(f[0]), q(f[1]), q(f[2]));
-            let u = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
-            let w = [p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]];
-            let c = [
-                u[1] * w[2] - u[2] * w[1],
-                u[2] * w[0] - u[0] * w[2],
-                u[0] * w[1] - u[1] * w[0],
-            ];
-            if 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() < 1e-12 {
+            if noniso_mesh::geometry::triangle_area(q(f[0]), q(f[1]), q(f[2])) < 1e-12 {
                 bad.extend_from_slice(f);
             }
         }
