@@ -186,50 +186,73 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             _ => return Err(format!("unknown argument {a:?}")),
         }
     }
-    // A run on both datasets at the paper's iteration count writes the documented section
-    // (its tables say how many pairs they cover); other runs go to target/.
-    let full =
-        which == "both" && opts.rhm.max_iterations == MatchOptions::default().rhm.max_iterations;
+    // A run at the paper's iteration count writes the documented sections: the header and
+    // TOSCA in `32_rhm`, FAUST in `32b_rhm_faust`, each only for the datasets it ran (their
+    // tables say how many pairs they cover); other runs go to target/.
+    let full = opts.rhm.max_iterations == MatchOptions::default().rhm.max_iterations;
     let st = Settings { opts };
     let t0 = Instant::now();
     let root = crate::data::data_root();
-    let mut md = String::from(
+    let mut header = String::from(
         "## rhm: reversible harmonic maps on the benchmark test pairs (thesis ch. 3)\n\n",
     );
     let _ = writeln!(
-        md,
+        header,
         "Each row is a pair of maps, M1 → M2 and M2 → M1. ZoomOut k = {K0} → {K_END} in steps of {STEP}, DND denoising at 60 × 50, each direction from its own start; RHM with the paper's defaults (α = 5e-4, β = 5e-3·k for k ≤ 100, at most {} precise iterations, §3.3.1), started from both published WKSini maps, or (automatic) from the forward ZoomOut map and its nearest-neighbour inverse. Errors ÷ √area of M1 → M2 against the sparse ground truth (means over pairs of the per-pair means; sym: the smaller of the direct and mirrored errors per row); conformal distortion: median over pairs of the per-pair medians (∞ when more than half of the image triangles are degenerate); reversibility: area-weighted mean round-trip distance M1 → M2 → M1 ÷ √area; image area ratio: area of the image triangles ÷ target area; coverage: target area in faces touched by an image point (bounded by the resolutions); surface coverage: target area within one mean edge length of the image triangles (docs/architecture.md, Evaluation). Seconds per pair of the stages, both directions (bases excluded; the geodesic embeddings, about 3 s per pair, are computed by the first RHM row of a pair and reused by the second).\n",
         st.opts.rhm.max_iterations
     );
     let sets: Vec<(Dataset, usize)> = match which.as_str() {
         "tosca" => vec![(Dataset::ToscaNoniso5k, n_pairs)],
         "faust" => vec![(Dataset::Faust5k, n_pairs.min(faust_pairs))],
-        _ => vec![
+        "both" => vec![
             (Dataset::ToscaNoniso5k, n_pairs),
             (Dataset::Faust5k, n_pairs.min(faust_pairs)),
         ],
+        _ => {
+            return Err(format!(
+                "--dataset {which:?}: expected tosca, faust or both"
+            ));
+        }
     };
-    for (ds, n) in sets {
-        md += &dataset(&root, ds, n, jobs, &st)?;
-    }
-    let _ = writeln!(
-        md,
-        "Command: `cargo xtask repro rhm{}` ({:.0} s on 2 cores, {jobs} pairs at a time).\n",
+    let command = format!(
+        "Command: `cargo xtask repro rhm{}`",
         if args.is_empty() {
             String::new()
         } else {
             format!(" {}", args.join(" "))
-        },
-        t0.elapsed().as_secs_f64()
+        }
     );
-    if full {
-        write_section("32_rhm", &md)?;
-    } else {
+    let mut printed = String::new();
+    for (ds, n) in sets {
+        let t = Instant::now();
+        let mut md = if ds == Dataset::ToscaNoniso5k {
+            header.clone()
+        } else {
+            String::new()
+        };
+        md += &dataset(&root, ds, n, jobs, &st)?;
+        let _ = writeln!(
+            md,
+            "{command} ({:.0} s for this dataset on 2 cores, {jobs} pairs at a time).\n",
+            t.elapsed().as_secs_f64()
+        );
+        if full {
+            let id = if ds == Dataset::ToscaNoniso5k {
+                "32_rhm"
+            } else {
+                "32b_rhm_faust"
+            };
+            write_section(id, &md)?;
+        }
+        printed += &md;
+    }
+    if !full {
         let out = workspace_root().join("target").join("repro-rhm-partial.md");
-        std::fs::write(&out, &md).map_err(s)?;
+        std::fs::write(&out, &printed).map_err(s)?;
         eprintln!("repro rhm: partial run, written to {}", out.display());
     }
-    println!("{md}");
+    eprintln!("repro rhm: {:.0} s", t0.elapsed().as_secs_f64());
+    println!("{printed}");
     Ok(())
 }
 

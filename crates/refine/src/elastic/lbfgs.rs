@@ -103,8 +103,8 @@ impl<O: Objective> Counted<'_, O> {
     }
 }
 
-/// Minimizer of the cubic through (a, fa, da), (b, fb, db), safeguarded into the middle 80 % of
-/// the interval (falls back to bisection).
+/// Minimizer of the cubic through (a, fa, da), (b, fb, db), safeguarded into the interval less
+/// 1 % of its width at each end (bisection when the cubic has no minimizer).
 fn cubic(a: f64, fa: f64, da: f64, b: f64, fb: f64, db: f64) -> f64 {
     let (lo, hi) = if a < b { (a, b) } else { (b, a) };
     let w = hi - lo;
@@ -116,11 +116,13 @@ fn cubic(a: f64, fa: f64, da: f64, b: f64, fb: f64, db: f64) -> f64 {
     }
     let d2 = (b - a).signum() * disc.sqrt();
     let t = b - (b - a) * (db + d2 - d1) / (db - da + 2.0 * d2);
-    if t.is_finite() && t > lo + 0.1 * w && t < hi - 0.1 * w {
-        t
-    } else {
-        mid
+    if !t.is_finite() {
+        return mid;
     }
+    // Safeguard: stay inside the bracket, at least 1 % of its width from its ends, so that a
+    // stiff objective (its minimum far below the trial step) still shrinks the step 100-fold
+    // per evaluation instead of halving it.
+    t.clamp(lo + 0.01 * w, hi - 0.01 * w)
 }
 
 /// A point of the line search: step, f, directional derivative.
@@ -325,7 +327,7 @@ fn line_search<O: Objective>(
             cubic(lo.a, lo.f, lo.d, hi.a, hi.f, hi.d)
         } else {
             // A non-finite end: shrink towards lo.
-            lo.a + 0.25 * (hi.a - lo.a)
+            lo.a + 0.1 * (hi.a - lo.a)
         };
         let p = probe(c, x, d, at, xt, gt);
         evals += 1;
@@ -431,5 +433,31 @@ mod tests {
             r.f
         );
         assert!(r.f < 1e-3 * r.f0);
+    }
+
+    /// A trial step 1e7 times too long (a stiff direction, as a nearly collapsed face makes):
+    /// the zoom must reach the minimizer within the evaluation budget. Halving the bracket
+    /// whenever the cubic points near its low end, as before, needed about 24 evaluations.
+    #[test]
+    fn zoom_reaches_a_step_far_below_the_trial_step() {
+        let k = 1e8;
+        let mut q = Quad(vec![k]);
+        let mut c = Counted {
+            obj: &mut q,
+            evals: 0,
+            eval_s: 0.0,
+        };
+        let x = [1.0];
+        let f0 = 0.5 * k;
+        // d = −1e7 · ∇f / k: the exact step along d is 1e-7.
+        let d = [-1e7];
+        let dphi0 = k * d[0];
+        let (mut xt, mut gt) = ([0.0], [0.0]);
+        let o = LbfgsOptions::default();
+        let f = line_search(&mut c, &x, f0, &d, dphi0, &o, &mut xt, &mut gt)
+            .expect("an Armijo point within the budget");
+        assert!(f <= f0 + o.c1 * 1e-7 * dphi0, "f {f}");
+        assert!(f < 1e-3 * f0, "f {f} against f0 {f0}");
+        assert!(c.evals <= o.max_line_evals);
     }
 }
