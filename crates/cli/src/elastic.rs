@@ -84,6 +84,7 @@ fn terms_json(t: &DirectionTerms) -> serde_json::Value {
         "fit": t.fit,
         "reversibility": t.reversibility,
         "admissible_edges": t.admissible,
+        "folded_edges": t.folded,
         "lbfgs_iterations": t.inner_iterations,
         "evaluations": t.evaluations,
         "grad_norm": t.grad_norm,

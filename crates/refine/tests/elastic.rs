@@ -187,6 +187,45 @@ fn cosine_bending_is_periodic_where_discrete_shells_jumps() {
     assert!(at(phi0 + 0.3, Bending::DiscreteShells) > 0.0);
 }
 
+/// `folded_fraction` counts a flap once its faces fold past a right angle against the
+/// reference, and the cosine term's slope vanishes at the full fold, which is why the V-steps
+/// leave such folds in place.
+#[test]
+fn folds_are_counted_and_the_cosine_term_is_flat_at_a_full_fold() {
+    let mesh = TriMesh::new(
+        vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.5, 1.0, 0.0],
+            [0.5, -1.0, 0.0],
+        ],
+        vec![[0, 1, 2], [1, 0, 3]],
+    )
+    .unwrap();
+    let r = Reference::new(&mesh, BendingWeight::Thesis).unwrap();
+    // Vertex 3 rotated about the edge 0–1 by phi (0: the flat reference, π: on top of face 0).
+    let x_at = |phi: f64| {
+        let mut x = flatten(mesh.vertices());
+        x[3 * 3 + 1] = -phi.cos();
+        x[3 * 3 + 2] = -phi.sin();
+        x
+    };
+    assert_eq!(r.folded_fraction(&x_at(0.0)), 0.0);
+    assert_eq!(r.folded_fraction(&x_at(1.2)), 0.0);
+    assert_eq!(r.folded_fraction(&x_at(2.0)), 1.0);
+    assert_eq!(r.folded_fraction(&x_at(-2.8)), 1.0);
+    let e = |phi: f64| r.bending(Bending::Cosine, &x_at(phi), None, None);
+    let pi = std::f64::consts::PI;
+    let h = 1e-4;
+    let slope = |phi: f64| (e(phi + h) - e(phi - h)) / (2.0 * h);
+    // w (1 − cos φ)²: 4w at φ = π, its largest value, where the slope is zero; w at φ = π/2,
+    // where the slope is 2w.
+    assert!((e(pi) / e(pi / 2.0) - 4.0).abs() < 1e-9);
+    assert!((slope(pi / 2.0) / e(pi / 2.0) - 2.0).abs() < 1e-6);
+    assert!(slope(pi).abs() < 1e-6 * slope(pi / 2.0).abs());
+    assert!(slope(pi / 2.0) > 0.0);
+}
+
 #[test]
 fn membrane_vanishes_at_rest_and_is_never_negative_and_rigid_motions_cost_nothing() {
     let mesh = fixtures::bumpy_sphere(2, 0.15);

@@ -384,6 +384,29 @@ impl Reference {
             .collect()
     }
 
+    /// Fraction of interior edges folded at `x`: the two adjacent faces' normals make an
+    /// obtuse angle (cos θ_e < 0) where the reference's make an acute one (cos θ̂_e > 0). Such
+    /// folds sit near a stationary point of the cosine bending term (4.9) (its gradient vanishes
+    /// at a full fold, θ_e = π), so the V-steps rarely undo them: a start with many folds is
+    /// what §4.6 warns against. Flaps with a degenerate face are not counted.
+    pub fn folded_fraction(&self, x: &[f64]) -> f64 {
+        if self.flaps.is_empty() {
+            return 0.0;
+        }
+        let folded = self
+            .flaps
+            .iter()
+            .filter(|fl| {
+                let [i, j, k, l] = fl.v;
+                let (xi, xj, xk, xl) = (at(x, i), at(x, j), at(x, k), at(x, l));
+                let nk = cross(sub(xj, xi), sub(xk, xi));
+                let nl = cross(sub(xi, xj), sub(xl, xj));
+                fl.cos_ref > 0.0 && dot(nk, nl) < 0.0
+            })
+            .count();
+        folded as f64 / self.flaps.len() as f64
+    }
+
     /// The bending energy (`kind`) over the flaps with `mask[e]` true (all when `mask` is
     /// None; a flap with a degenerate face is skipped then), adding its gradient × `s` into
     /// `grad` when given.

@@ -53,6 +53,8 @@ pub struct DirectionTerms {
     pub reversibility: f64,
     /// Fraction of interior edges in the bending sum.
     pub admissible: f64,
+    /// Fraction of interior edges folded in the deformed shape (`Reference::folded_fraction`).
+    pub folded: f64,
     /// L-BFGS iterations of the V-step.
     pub inner_iterations: usize,
     /// Objective evaluations of the V-step.
@@ -539,6 +541,7 @@ impl<'a> ElasticSolver<'a> {
                         sq_norm(r.mass(), &apply(p, other_faces, vd), own_ref)
                     }),
                     admissible: count(mask),
+                    folded: r.folded_fraction(v),
                     inner_iterations: rep.iterations,
                     evaluations: rep.evaluations,
                     grad_norm: rep.grad_norm,
