@@ -1,8 +1,10 @@
-//! `cargo xtask repro auto-start [--pairs N]`: how the weights of the automatic (descriptor-only)
+//! `cargo xtask repro auto-start [--pairs N] [--dataset faust|tosca|both] [--variants I,J,..]`:
+//! how the weights of the automatic (descriptor-only)
 //! start were chosen. On N test pairs spread over FAUST 5k and over TOSCA non-iso 5k, each
 //! variant of the estimate's weights gives a k0 = 20 map that ZoomOut takes to k = 80 (the
 //! `noniso match --method zoomout` chain); the table lists the mean geodesic error before and
-//! after ZoomOut per dataset.
+//! after ZoomOut per dataset. A run on one dataset or on some variants (0-based indices into
+//! the table) is written to `target/repro-auto-start-partial.md`, not to the docs.
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -65,24 +67,58 @@ fn variants() -> Vec<Variant> {
 
 pub fn run_repro(args: &[&str]) -> Result<(), String> {
     let mut n_pairs = 12usize;
+    let mut which = "both".to_string();
+    let mut pick: Option<Vec<usize>> = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match *a {
             "--pairs" => n_pairs = it.next().and_then(|x| x.parse().ok()).ok_or("--pairs N")?,
+            "--dataset" => which = it.next().ok_or("--dataset faust|tosca|both")?.to_string(),
+            "--variants" => {
+                let list = it.next().ok_or("--variants I,J,..")?;
+                let idx: Result<Vec<usize>, _> = list.split(',').map(str::parse).collect();
+                pick = Some(idx.map_err(|_| format!("--variants {list:?}: expected I,J,.."))?);
+            }
             _ => return Err(format!("unknown argument {a:?}")),
         }
     }
     let t0 = Instant::now();
     let root = crate::data::data_root();
-    let vs = variants();
-    let sets = [Dataset::Faust5k, Dataset::ToscaNoniso5k];
+    let all = variants();
+    let n_all = all.len();
+    let partial = which != "both" || pick.is_some();
+    let vs: Vec<Variant> = match &pick {
+        None => all,
+        Some(idx) => {
+            if let Some(bad) = idx.iter().find(|&&i| i >= n_all) {
+                return Err(format!("--variants: {bad} is not below {n_all}"));
+            }
+            all.into_iter()
+                .enumerate()
+                .filter(|(i, _)| idx.contains(i))
+                .map(|(_, v)| v)
+                .collect()
+        }
+    };
+    let sets: Vec<Dataset> = match which.as_str() {
+        "faust" => vec![Dataset::Faust5k],
+        "tosca" => vec![Dataset::ToscaNoniso5k],
+        "both" => vec![Dataset::Faust5k, Dataset::ToscaNoniso5k],
+        _ => {
+            return Err(format!(
+                "--dataset {which:?}: expected faust, tosca or both"
+            ));
+        }
+    };
     // sums[variant][dataset] = (before, after, seconds of the start)
-    let mut sums = vec![vec![(0.0f64, 0.0f64, 0.0f64); sets.len()]; vs.len()];
+    let mut sums = vec![vec![(0.0f64, 0.0f64, 0.0f64); 2]; vs.len()];
     let mut counts = [0usize; 2];
     let mut opts = MatchOptions::default();
     opts.k0 = 20;
     opts.k = 80;
-    for (d, &ds) in sets.iter().enumerate() {
+    for &ds in &sets {
+        // Columns: 0 FAUST, 1 TOSCA, whichever datasets run.
+        let d = usize::from(ds != Dataset::Faust5k);
         let paths = DatasetPaths::new(&root, ds);
         let pairs = spread(&read_test_pairs(paths.test_pairs()).map_err(s)?, n_pairs);
         for (i, (a, b)) in pairs.iter().enumerate() {
@@ -138,6 +174,9 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
     );
     for (v, var) in vs.iter().enumerate() {
         let f = |d: usize, k: usize| {
+            if counts[d] == 0 {
+                return f64::NAN;
+            }
             let x = sums[v][d];
             let val = [x.0, x.1, x.2][k];
             val / counts[d].max(1) as f64
@@ -164,7 +203,18 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
         },
         t0.elapsed().as_secs_f64()
     );
-    write_section("31_auto_start", &md)?;
+    if partial {
+        let out = crate::pyenv::workspace_root()
+            .join("target")
+            .join("repro-auto-start-partial.md");
+        std::fs::write(&out, &md).map_err(s)?;
+        eprintln!(
+            "repro auto-start: partial run, written to {}",
+            out.display()
+        );
+    } else {
+        write_section("31_auto_start", &md)?;
+    }
     println!("{md}");
     Ok(())
 }
