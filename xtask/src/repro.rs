@@ -46,6 +46,17 @@ pub fn write_section(id: &str, body: &str) -> Result<(), String> {
     atomic_write(&docs().join("reproductions.md"), all.as_bytes()).map_err(|e| e.to_string())
 }
 
+/// Writes the output of a partial run (fewer pairs, one dataset, other settings) to
+/// `target/repro-{name}-partial.md`, leaving the documented section alone.
+pub fn write_partial(name: &str, body: &str) -> Result<(), String> {
+    let out = workspace_root()
+        .join("target")
+        .join(format!("repro-{name}-partial.md"));
+    std::fs::write(&out, body).map_err(|e| e.to_string())?;
+    eprintln!("repro {name}: partial run, written to {}", out.display());
+    Ok(())
+}
+
 /// Writes `docs/figures/{fig}.svg` and `.png`: cumulative geodesic-error curves of `series`
 /// (percent of rows against error ÷ √area) titled by `dataset`.
 pub fn write_error_curves(

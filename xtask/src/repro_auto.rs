@@ -179,7 +179,7 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
             }
             let x = sums[v][d];
             let val = [x.0, x.1, x.2][k];
-            val / counts[d].max(1) as f64
+            val / counts[d] as f64
         };
         let _ = writeln!(
             md,
@@ -204,14 +204,7 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
         t0.elapsed().as_secs_f64()
     );
     if partial {
-        let out = crate::pyenv::workspace_root()
-            .join("target")
-            .join("repro-auto-start-partial.md");
-        std::fs::write(&out, &md).map_err(s)?;
-        eprintln!(
-            "repro auto-start: partial run, written to {}",
-            out.display()
-        );
+        crate::repro::write_partial("auto-start", &md)?;
     } else {
         write_section("31_auto_start", &md)?;
     }

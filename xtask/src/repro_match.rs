@@ -123,11 +123,7 @@ pub fn run_repro(args: &[&str]) -> R<()> {
         write_section("30_match", &md)?;
     } else {
         // A partial run does not replace the documented section.
-        let out = workspace_root()
-            .join("target")
-            .join("repro-match-partial.md");
-        std::fs::write(&out, &md).map_err(s)?;
-        eprintln!("repro match: partial run, written to {}", out.display());
+        crate::repro::write_partial("match", &md)?;
     }
     println!("{md}");
     Ok(())

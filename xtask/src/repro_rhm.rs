@@ -24,7 +24,6 @@ use noniso_mesh::PointwiseMap;
 use noniso_refine::Init;
 use serde_json::{Value, json};
 
-use crate::pyenv::workspace_root;
 use crate::repro::{spread, write_section};
 
 type R<T> = Result<T, String>;
@@ -247,9 +246,7 @@ pub fn run_repro(args: &[&str]) -> R<()> {
         printed += &md;
     }
     if !full {
-        let out = workspace_root().join("target").join("repro-rhm-partial.md");
-        std::fs::write(&out, &printed).map_err(s)?;
-        eprintln!("repro rhm: partial run, written to {}", out.display());
+        crate::repro::write_partial("rhm", &printed)?;
     }
     eprintln!("repro rhm: {:.0} s", t0.elapsed().as_secs_f64());
     println!("{printed}");

@@ -136,6 +136,18 @@ fn at(x: &[f64], v: u32) -> V3 {
     let i = 3 * v as usize;
     [x[i], x[i + 1], x[i + 2]]
 }
+
+/// The corners x_i, x_j, x_k, x_l of a flap and the (unnormalized) normals N_k of t_k = (i, j, k)
+/// and N_l of t_l = (j, i, l).
+#[inline]
+fn flap_geometry(x: &[f64], fl: &Flap) -> ([V3; 4], V3, V3) {
+    let [i, j, k, l] = fl.v;
+    let (xi, xj, xk, xl) = (at(x, i), at(x, j), at(x, k), at(x, l));
+    let nk = cross(sub(xj, xi), sub(xk, xi));
+    let nl = cross(sub(xi, xj), sub(xl, xj));
+    ([xi, xj, xk, xl], nk, nl)
+}
+
 #[inline]
 fn add_to(g: &mut [f64], v: u32, s: f64, a: V3) {
     let i = 3 * v as usize;
@@ -397,10 +409,7 @@ impl Reference {
             .flaps
             .iter()
             .filter(|fl| {
-                let [i, j, k, l] = fl.v;
-                let (xi, xj, xk, xl) = (at(x, i), at(x, j), at(x, k), at(x, l));
-                let nk = cross(sub(xj, xi), sub(xk, xi));
-                let nl = cross(sub(xi, xj), sub(xl, xj));
+                let (_, nk, nl) = flap_geometry(x, fl);
                 fl.cos_ref > 0.0 && dot(nk, nl) < 0.0
             })
             .count();
@@ -440,9 +449,7 @@ impl Reference {
                 continue;
             }
             let [i, j, k, l] = fl.v;
-            let (xi, xj, xk, xl) = (at(x, i), at(x, j), at(x, k), at(x, l));
-            let nk = cross(sub(xj, xi), sub(xk, xi));
-            let nl = cross(sub(xi, xj), sub(xl, xj));
+            let ([xi, xj, xk, xl], nk, nl) = flap_geometry(x, fl);
             let (lk, ll) = (dot(nk, nk).sqrt(), dot(nl, nl).sqrt());
             if !(lk > 0.0 && ll > 0.0 && lk.is_finite() && ll.is_finite()) {
                 continue;
