@@ -113,6 +113,7 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
     // sums[variant][dataset] = (before, after, seconds of the start)
     let mut sums = vec![vec![(0.0f64, 0.0f64, 0.0f64); 2]; vs.len()];
     let mut counts = [0usize; 2];
+    let mut selected = [[0.0f64; 3]; 2];
     let mut opts = MatchOptions::default();
     opts.k0 = 20;
     opts.k = 80;
@@ -129,6 +130,9 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
             );
             let bp = BenchmarkPair::load(&root, ds, a, b, 100).map_err(s)?;
             let p = &bp.problem;
+            let (m1, m2) = (p.source().mesh(), p.target().mesh());
+            // Per variant: (error after ZoomOut, agreement of the start, agreement after).
+            let mut per: Vec<(f64, f64, f64)> = Vec::new();
             for (v, var) in vs.iter().enumerate() {
                 let mut o = opts.clone();
                 o.auto = var.opts.clone();
@@ -151,13 +155,37 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
                         .geodesic_error
                         .map_or(f64::NAN, |g| g.mean))
                 };
-                let e0 = err(&PointwiseMap::Vertex(v0))?;
+                let v0 = PointwiseMap::Vertex(v0);
+                let e0 = err(&v0)?;
                 let e1 = err(&z.map12)?;
+                per.push((
+                    e1,
+                    v0.orientation_agreement(m1, m2),
+                    z.map12.orientation_agreement(m1, m2),
+                ));
                 let acc = &mut sums[v][d];
                 acc.0 += e0;
                 acc.1 += e1;
                 acc.2 += t_start;
             }
+            // Choosing among the variants run by the orientation agreement (no ground truth),
+            // of the start or after ZoomOut, and the best error (an oracle, for reference).
+            let pick = |key: &dyn Fn(&(f64, f64, f64)) -> f64| {
+                per.iter()
+                    .max_by(|x, y| key(x).total_cmp(&key(y)))
+                    .map_or(f64::NAN, |x| x.0)
+            };
+            let chosen = [pick(&|x| x.1), pick(&|x| x.2), pick(&|x| -x.0)];
+            for (acc, c) in selected[d].iter_mut().zip(chosen) {
+                *acc += c;
+            }
+            eprintln!(
+                "repro auto-start: {a} → {b}: {}",
+                per.iter()
+                    .map(|x| format!("{:.4} (agreement {:.3} → {:.3})", x.0, x.1, x.2))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
             counts[d] += 1;
         }
     }
@@ -191,6 +219,25 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
             f(1, 1),
             f(0, 2),
             f(1, 2)
+        );
+    }
+    if vs.len() > 1 {
+        let names = ["the start's", "the ZoomOut map's"];
+        for (k, name) in names.iter().enumerate() {
+            let f = |d: usize| selected[d][k] / counts[d] as f64;
+            let _ = writeln!(
+                md,
+                "| per pair, the variant of highest orientation agreement of {name} | — | {:.4} | — | {:.4} | (all run) |",
+                f(0),
+                f(1)
+            );
+        }
+        let f = |d: usize| selected[d][2] / counts[d] as f64;
+        let _ = writeln!(
+            md,
+            "| per pair, the variant of lowest error (an oracle, for reference) | — | {:.4} | — | {:.4} | |",
+            f(0),
+            f(1)
         );
     }
     let _ = writeln!(

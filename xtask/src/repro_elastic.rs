@@ -332,12 +332,13 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     }
     let t0 = Instant::now();
     let root = crate::data::data_root();
-    let mut md = String::from(
-        "## elastic: elastic correspondence on the benchmark test pairs (thesis ch. 4)\n\n",
-    );
-    let _ = writeln!(
-        md,
-        "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, starting from RHM's two maps (the pipeline's `rhm,elastic`); RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. The injective model (FAUST intra) leaves M2 → M1 as RHM gave it. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes with our estimator (not [KSNS07]), summed over the pairs of a set as in Table 4.1 and averaged. Seconds per pair of the stages, both directions.\n"
+    let command = format!(
+        "cargo xtask repro elastic{}",
+        if args.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", args.join(" "))
+        }
     );
     let mut sets: Vec<(Dataset, usize)> = Vec::new();
     if which != "faust" {
@@ -346,7 +347,24 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     if which != "tosca" {
         sets.push((Dataset::Faust5k, faust_pairs));
     }
+    // TOSCA (with the method's description) in `40_elastic`, FAUST in `40b_elastic_faust`:
+    // each dataset rewrites only its own section, so one can be rerun alone.
+    let mut printed = String::new();
     for (ds, n) in sets {
+        let t_ds = Instant::now();
+        let mut md = String::new();
+        if ds == Dataset::ToscaNoniso5k {
+            md.push_str(
+                "## elastic: elastic correspondence on the benchmark test pairs (thesis ch. 4)\n\n",
+            );
+            let _ = writeln!(
+                md,
+                "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, starting from RHM's two maps (the pipeline's `rhm,elastic`); RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. The injective model (FAUST intra) leaves M2 → M1 as RHM gave it. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes with our estimator (not [KSNS07]), summed over the pairs of a set as in Table 4.1 and averaged. Seconds per pair of the stages, both directions.\n"
+            );
+        } else {
+            md.push_str("## elastic on FAUST (thesis fig4.9)\n\n");
+            md.push_str("As the elastic section above (same settings and columns); the start is the automatic one of `noniso match`.\n\n");
+        }
         let paths = DatasetPaths::new(&root, ds);
         let list = read_test_pairs(paths.test_pairs()).map_err(s)?;
         let all = list.len();
@@ -407,18 +425,23 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             md.push('\n');
             md += &curves("elastic_faust_inter", "FAUST inter", &inter, &FAUST_ROWS)?;
         }
+
+        let _ = writeln!(
+            md,
+            "Command: `{command}` ({:.0} s for this dataset on 2 cores, {jobs} pairs at a time).\n",
+            t_ds.elapsed().as_secs_f64()
+        );
+        write_section(
+            if ds == Dataset::ToscaNoniso5k {
+                "40_elastic"
+            } else {
+                "40b_elastic_faust"
+            },
+            &md,
+        )?;
+        printed += &md;
     }
-    let _ = writeln!(
-        md,
-        "Command: `cargo xtask repro elastic{}` ({:.0} s on 2 cores, {jobs} pairs at a time).\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        },
-        t0.elapsed().as_secs_f64()
-    );
-    write_section("40_elastic", &md)?;
-    println!("{md}");
+    println!("{printed}");
+    eprintln!("repro elastic: {:.0} s in all", t0.elapsed().as_secs_f64());
     Ok(())
 }

@@ -677,35 +677,46 @@ fn refine_tosca_iso_wksini(root: &Path) -> Result<Vec<Figure>, String> {
     ])
 }
 
-/// The pipeline with no guidance on a FAUST pair of two subjects: automatic start → ZoomOut
-/// (20 → 80) → DND; error and distortion of both stages.
+/// The pipeline with no guidance (automatic start → ZoomOut 20 → 80 → DND) on 6 FAUST 5k test
+/// pairs spread evenly over the list: means over the pairs of the error after each stage and
+/// of the DND map's conformal median. The automatic start is a choice of weights measured over
+/// all 206 pairs (`repro auto-start`); single pairs flip between a map and its mirror image
+/// with the weights, so a mean over several pairs is what guards the default.
 fn match_faust_automatic(root: &Path) -> Result<Vec<Figure>, String> {
-    use noniso_eval::Dataset;
+    use noniso_eval::{Dataset, DatasetPaths, read_test_pairs};
     use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
     use noniso_refine::Init;
-    let b = BenchmarkPair::load(root, Dataset::Faust5k, "tr_reg_000", "tr_reg_011", 100)
-        .map_err(err)?;
+    let list =
+        read_test_pairs(DatasetPaths::new(root, Dataset::Faust5k).test_pairs()).map_err(err)?;
+    let pairs = crate::repro::spread(&list, 6);
     let o = MatchOptions::default();
-    let t = Instant::now();
     let chain = Stage::parse_chain("zoomout,dnd").map_err(err)?;
-    let r = run(&b.problem, &Init::Automatic, &chain, &o, &mut |_| {}).map_err(err)?;
-    let t_run = t.elapsed().as_secs_f64();
-    let ev = |m: &noniso_mesh::PointwiseMap| {
-        b.evaluate(m)
-            .map(|r| {
-                (
-                    r.geodesic_error.map_or(f64::NAN, |g| g.mean),
-                    r.conformal_distortion.median,
-                )
-            })
-            .map_err(err)
-    };
-    let (ez, _) = ev(&r.stage_maps[0])?;
-    let (ed, cd) = ev(&r.stage_maps[1])?;
+    let (mut ez, mut ed, mut cd, mut t_run) = (0.0, 0.0, 0.0, 0.0);
+    for (a, c) in &pairs {
+        let b = BenchmarkPair::load(root, Dataset::Faust5k, a, c, 100).map_err(err)?;
+        let t = Instant::now();
+        let r = run(&b.problem, &Init::Automatic, &chain, &o, &mut |_| {}).map_err(err)?;
+        t_run += t.elapsed().as_secs_f64();
+        let ev = |m: &noniso_mesh::PointwiseMap| {
+            b.evaluate(m)
+                .map(|r| {
+                    (
+                        r.geodesic_error.map_or(f64::NAN, |g| g.mean),
+                        r.conformal_distortion.median,
+                    )
+                })
+                .map_err(err)
+        };
+        ez += ev(&r.stage_maps[0])?.0;
+        let (e, c) = ev(&r.stage_maps[1])?;
+        ed += e;
+        cd += c;
+    }
+    let n = pairs.len() as f64;
     Ok(vec![
-        Figure::accuracy("zoomout_geodesic_error_mean", ez),
-        Figure::accuracy("zoomout_dnd_geodesic_error_mean", ed),
-        Figure::accuracy("zoomout_dnd_conformal_median", cd),
+        Figure::accuracy("zoomout_geodesic_error_mean", ez / n),
+        Figure::accuracy("zoomout_dnd_geodesic_error_mean", ed / n),
+        Figure::accuracy("zoomout_dnd_conformal_median", cd / n),
         Figure::timing("run_s", t_run),
     ])
 }
@@ -791,7 +802,10 @@ fn rhm_tosca_wksini(root: &Path) -> Result<Vec<Figure>, String> {
 /// Elastic correspondence (thesis ch. 4, the paper's defaults, bijective) on the first FAUST 5k
 /// test pair, from the pipeline's automatic ZoomOut map and its nearest-neighbour inverse
 /// (`zoomout,elastic`): the error must not rise above the start's while the conformal and area
-/// distortions fall.
+/// distortions fall. The entry is about elastic, so its start is pinned: the automatic start's
+/// weights are fixed here at orientation 3e-2 with descriptor commutativity on all 100 WKS (the
+/// default when the entry was recorded, which maps this pair well; the current default gives
+/// its mirror image, see `match.faust_automatic`).
 fn elastic_faust_zoomout(root: &Path) -> Result<Vec<Figure>, String> {
     use noniso_eval::Dataset;
     use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
@@ -799,15 +813,11 @@ fn elastic_faust_zoomout(root: &Path) -> Result<Vec<Figure>, String> {
     let b =
         BenchmarkPair::load(root, Dataset::Faust5k, "tr_reg_002", "tr_reg_007", 80).map_err(err)?;
     let chain = Stage::parse_chain("zoomout,elastic").map_err(err)?;
+    let mut o = MatchOptions::default();
+    o.auto.estimate.orient_mu = 3e-2;
+    o.auto.estimate.descr_comm_stride = 1;
     let t = Instant::now();
-    let r = run(
-        &b.problem,
-        &Init::Automatic,
-        &chain,
-        &MatchOptions::default(),
-        &mut |_| {},
-    )
-    .map_err(err)?;
+    let r = run(&b.problem, &Init::Automatic, &chain, &o, &mut |_| {}).map_err(err)?;
     let t_run = t.elapsed().as_secs_f64();
     let e0 = b.evaluate(&r.stage_maps[0]).map_err(err)?;
     let e1 = b.evaluate_with(&r.map12, r.map21.as_ref()).map_err(err)?;

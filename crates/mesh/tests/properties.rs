@@ -248,3 +248,49 @@ fn real_single_meshes_satisfy_the_properties() {
         single.display()
     );
 }
+
+/// Orientation agreement: the exact map of the sphere pair scores 1, its mirror image (the
+/// ground truth composed with x → −x on the source) about −1, a map mirrored on half the
+/// source in between, and a vertex map behaves as the precise one.
+#[test]
+fn orientation_agreement_tells_a_map_from_its_mirror() {
+    use noniso_mesh::{PointwiseMap, PreciseMap};
+    let pair = fixtures::sphere_pair(3, 24, 48);
+    let (src, tgt) = (&pair.source, &pair.target);
+    let exact = PointwiseMap::Precise(pair.ground_truth.clone());
+    let a = exact.orientation_agreement(src, tgt);
+    assert!(a > 0.999, "exact map: {a}");
+    // The icosphere is symmetric under x → −x: the mirror image of vertex i is a vertex.
+    let v = src.vertices();
+    let mirror_of = |i: usize| -> usize {
+        let p = [-v[i][0], v[i][1], v[i][2]];
+        (0..v.len())
+            .min_by(|&x, &y| {
+                let d = |j: usize| (0..3).map(|c| (v[j][c] - p[c]).powi(2)).sum::<f64>();
+                d(x).total_cmp(&d(y))
+            })
+            .unwrap()
+    };
+    let mirrored: Vec<_> = (0..v.len())
+        .map(|i| pair.ground_truth.points[mirror_of(i)])
+        .collect();
+    let m = PointwiseMap::Precise(PreciseMap { points: mirrored });
+    let b = m.orientation_agreement(src, tgt);
+    assert!(b < -0.999, "mirrored map: {b}");
+    // Mirrored where z > 0 only: the agreement is about 0 (half the area each way, minus the
+    // torn band at z = 0).
+    let half: Vec<_> = (0..v.len())
+        .map(|i| pair.ground_truth.points[if v[i][2] > 0.0 { mirror_of(i) } else { i }])
+        .collect();
+    let h = PointwiseMap::Precise(PreciseMap { points: half }).orientation_agreement(src, tgt);
+    assert!(h.abs() < 0.2, "half-mirrored map: {h}");
+    // The vertex map rounding the exact one keeps its sign.
+    let vm = PointwiseMap::Vertex(exact.to_vertex_map(tgt));
+    let c = vm.orientation_agreement(src, tgt);
+    assert!(c > 0.9, "rounded map: {c}");
+    // A constant map has only degenerate images.
+    let k = PointwiseMap::Precise(PreciseMap {
+        points: vec![pair.ground_truth.points[0]; v.len()],
+    });
+    assert_eq!(k.orientation_agreement(src, tgt), 0.0);
+}

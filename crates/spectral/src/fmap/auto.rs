@@ -31,22 +31,22 @@ pub struct AutoFmapOptions {
     pub stride: usize,
     /// Weights of the estimation energy. Defaults: descriptor preservation 1e-1, Laplacian
     /// commutativity 1e-3 and descriptor commutativity 1 (pyFM's `fit` defaults), the latter
-    /// on all 100 descriptors (as pyFM), and the orientation term at 3e-2. Chosen by
-    /// `cargo xtask repro auto-start` (docs/reproductions.md) on 12 FAUST 5k and 12 TOSCA
-    /// non-iso 5k test pairs: mean error after ZoomOut on FAUST 0.406 with neither operator
-    /// term, 0.104 with commutativity only, 0.0427 with both at these weights (0.0445 at
-    /// orientation 0.1, 0.0527 at 0.01; 0.0474 with commutativity on every 5th descriptor, 4×
-    /// cheaper). On TOSCA's inter-class pairs no weighting gets below 0.64: give landmarks or
-    /// an initial map there.
+    /// on every 5th of the 100 descriptors, and the orientation term at 1e-1. Measured by
+    /// `cargo xtask repro auto-start --dataset faust --pairs 206 --variants 2,3,6` on all 206
+    /// FAUST 5k test pairs (mean error after ZoomOut): 0.0608 with these weights, 0.0661 at
+    /// orientation 3e-2 on every 5th descriptor, 0.0658 at 3e-2 on all 100 (a 12-pair
+    /// selection had preferred the latter; it did not hold on all the pairs), and the start
+    /// is 3.7× cheaper than on all 100. On TOSCA's inter-class pairs no weighting gets below
+    /// 0.64 (all 95 pairs: 0.6655 / 0.6624 / 0.6485): give landmarks or an initial map there.
     pub estimate: FmapEstimateOptions,
 }
 
 impl Default for AutoFmapOptions {
     fn default() -> Self {
         let estimate = FmapEstimateOptions {
-            orient_mu: 3e-2,
+            orient_mu: 1e-1,
             descr_comm_mu: 1.0,
-            descr_comm_stride: 1,
+            descr_comm_stride: 5,
             ..Default::default()
         };
         Self {
