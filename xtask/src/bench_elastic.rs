@@ -44,6 +44,18 @@ fn row(name: &str, e: &EvalReport, secs: f64) -> String {
     )
 }
 
+/// The pipeline options of the elastic bench and of the suite's elastic entry: the defaults
+/// with the automatic start's weights pinned at orientation 3e-2 and descriptor commutativity
+/// on all 100 WKS (the default when both were first measured). With the current default the
+/// first FAUST test pair's start is its mirror image (error 0.10 instead of 0.024), and these
+/// measure elastic, not the start.
+pub fn pinned_start() -> MatchOptions {
+    let mut o = MatchOptions::default();
+    o.auto.estimate.orient_mu = 3e-2;
+    o.auto.estimate.descr_comm_stride = 1;
+    o
+}
+
 pub fn run_bench(args: &[String]) -> Result<(), String> {
     if args.iter().any(|a| a == "--argmin") {
         return argmin_comparison(args);
@@ -119,14 +131,7 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             vec![Stage::ZoomOut]
         };
         let t = Instant::now();
-        let z = run(
-            p,
-            &Init::Automatic,
-            &chain,
-            &MatchOptions::default(),
-            &mut |_| {},
-        )
-        .map_err(s)?;
+        let z = run(p, &Init::Automatic, &chain, &pinned_start(), &mut |_| {}).map_err(s)?;
         let t_start = t.elapsed().as_secs_f64();
         let map21 = match &z.map21 {
             Some(m) => m.clone(),
@@ -318,7 +323,7 @@ pub fn argmin_comparison(args: &[String]) -> Result<(), String> {
         p,
         &Init::Automatic,
         &[Stage::ZoomOut],
-        &MatchOptions::default(),
+        &pinned_start(),
         &mut |_| {},
     )
     .map_err(s)?;

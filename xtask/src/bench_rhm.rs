@@ -18,7 +18,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use noniso_eval::{Dataset, DatasetPaths, EvalReport, read_test_pairs};
-use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
+use noniso_match::{BenchmarkPair, Stage, run};
 use noniso_mesh::io::npy;
 use noniso_mesh::{PointwiseMap, PreciseMap, SurfacePoint, TriMesh};
 use noniso_refine::Init;
@@ -345,8 +345,9 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
         let b = BenchmarkPair::load(&root, ds, &sa, &sb, 100).map_err(s)?;
         let p = &b.problem;
         let (m1, m2) = (p.source().mesh(), p.target().mesh());
-        // The start: our automatic ZoomOut in both directions.
-        let mo = MatchOptions::default();
+        // The start: our automatic ZoomOut in both directions, its weights pinned as the
+        // elastic bench's (the current default maps the FAUST pair to its mirror image).
+        let mo = crate::bench_elastic::pinned_start();
         let t = Instant::now();
         let z = run(p, &Init::Automatic, &[Stage::ZoomOut], &mo, &mut |_| {}).map_err(s)?;
         let t_start = t.elapsed().as_secs_f64();

@@ -802,20 +802,16 @@ fn rhm_tosca_wksini(root: &Path) -> Result<Vec<Figure>, String> {
 /// Elastic correspondence (thesis ch. 4, the paper's defaults, bijective) on the first FAUST 5k
 /// test pair, from the pipeline's automatic ZoomOut map and its nearest-neighbour inverse
 /// (`zoomout,elastic`): the error must not rise above the start's while the conformal and area
-/// distortions fall. The entry is about elastic, so its start is pinned: the automatic start's
-/// weights are fixed here at orientation 3e-2 with descriptor commutativity on all 100 WKS (the
-/// default when the entry was recorded, which maps this pair well; the current default gives
-/// its mirror image, see `match.faust_automatic`).
+/// distortions fall. The entry is about elastic, so its start's weights are pinned as the
+/// elastic bench's (`bench_elastic::pinned_start`).
 fn elastic_faust_zoomout(root: &Path) -> Result<Vec<Figure>, String> {
     use noniso_eval::Dataset;
-    use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
+    use noniso_match::{BenchmarkPair, Stage, run};
     use noniso_refine::Init;
     let b =
         BenchmarkPair::load(root, Dataset::Faust5k, "tr_reg_002", "tr_reg_007", 80).map_err(err)?;
     let chain = Stage::parse_chain("zoomout,elastic").map_err(err)?;
-    let mut o = MatchOptions::default();
-    o.auto.estimate.orient_mu = 3e-2;
-    o.auto.estimate.descr_comm_stride = 1;
+    let o = crate::bench_elastic::pinned_start();
     let t = Instant::now();
     let r = run(&b.problem, &Init::Automatic, &chain, &o, &mut |_| {}).map_err(err)?;
     let t_run = t.elapsed().as_secs_f64();
