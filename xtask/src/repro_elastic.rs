@@ -411,8 +411,8 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             }
             for (g, vals) in &groups {
                 md += &table(g, vals, &TOSCA_ROWS);
+                md.push('\n');
             }
-            md.push('\n');
             let all: Vec<&Value> = done.values().collect();
             md += &curves("elastic_tosca", "tosca_noniso_5k", &all, &TOSCA_ROWS)?;
         } else {
