@@ -139,6 +139,10 @@ pub fn run_eval(a: EvalArgs) -> Result<ExitCode, CliError> {
             "  coverage {:.4} (faces touched), surface coverage {:.4} (area within one edge length), image area ratio {:.4}",
             report.coverage, report.surface_coverage, report.image_area_ratio
         );
+        println!(
+            "  orientation agreement {:.3} (1: orientation kept, −1: mirrored)",
+            report.orientation_agreement
+        );
         if let Some(r) = &report.reversibility {
             println!(
                 "  reversibility (round-trip distance ÷ √area): mean {:.4}, rms {:.4}, median {:.4}",

@@ -165,6 +165,9 @@ fn denoise_then_evaluate_a_fixture_pair() {
     );
     let e0 = eval(&fixture("sphere_bulge_gt.vmap"));
     assert_eq!(e0["geodesic_error"]["mean"].as_f64().unwrap(), 0.0);
+    // The exact map keeps the orientation; `--json` says so without ground truth.
+    let a = e0["orientation_agreement"].as_f64().unwrap();
+    assert!(a > 0.9, "orientation agreement of the exact map {a}");
 }
 
 #[test]

@@ -63,6 +63,10 @@ pub struct EvalReport {
     pub surface_coverage: f64,
     /// Total image-triangle area ÷ target area.
     pub image_area_ratio: f64,
+    /// Area-weighted mean sign of (image triangle normal) · (target normal), in [−1, 1]: near
+    /// 1 for an orientation-preserving map, near −1 for a mirrored one; no ground truth
+    /// needed (see `noniso_mesh::map::orientation_agreement`).
+    pub orientation_agreement: f64,
     /// Round-trip distance M1 → M2 → M1, when the reverse map is given.
     pub reversibility: Option<Reversibility>,
     /// Area fraction mapped into the same segment, when segmentations are given.
@@ -120,6 +124,7 @@ pub fn evaluate(
         coverage: coverage(source, target, map)?,
         surface_coverage: surface_coverage(source, target, map)?,
         image_area_ratio: image_area_ratio(source, target, map)?,
+        orientation_agreement: noniso_mesh::map::orientation_agreement(source, target, &map.points),
         reversibility,
         segmentation_compatibility,
         symmetry_compatibility,

@@ -202,60 +202,15 @@ impl PointwiseMap {
             PointwiseMap::Precise(p) => p.validate(source, target),
         }
     }
-    /// Orientation agreement in [−1, 1]: over the faces of the source, weighted by their area,
-    /// the mean sign of (image triangle normal) · (target normal there). The image triangle of
-    /// face (a, b, c) has the images of a, b, c as corners; the target normal is the sum of the
-    /// target's vertex normals interpolated at the three images. Faces whose image is
-    /// degenerate (collapsed to a point or a segment) are left out; 0 when all are.
-    ///
-    /// An orientation-preserving map scores near 1, its mirror image (an intrinsic reflection,
-    /// such as a left ↔ right swap of a body, reverses orientation) near −1, and a map mirrored
-    /// on some parts only in between. It needs no ground truth, so a pipeline can use it to
-    /// choose among candidate maps (`noniso match`'s automatic start does).
+    /// Orientation agreement in [−1, 1] (see [`orientation_agreement`]).
     pub fn orientation_agreement(&self, source: &TriMesh, target: &TriMesh) -> f64 {
-        use crate::geometry::{cross, dot, norm, sub, vertex_normals};
-        let vn = vertex_normals(target);
-        let tv = target.vertices();
-        let (pos, nor): (Vec<[f64; 3]>, Vec<[f64; 3]>) = match self {
-            PointwiseMap::Vertex(v) => v
-                .targets
-                .iter()
-                .map(|&t| (tv[t as usize], vn[t as usize]))
-                .unzip(),
-            PointwiseMap::Precise(p) => p
-                .points
-                .iter()
-                .map(|sp| {
-                    let f = target.faces()[sp.face as usize];
-                    let mut n = [0.0; 3];
-                    for (c, &w) in f.iter().zip(&sp.bary) {
-                        for d in 0..3 {
-                            n[d] += w * vn[*c as usize][d];
-                        }
-                    }
-                    (sp.position(target), n)
-                })
-                .unzip(),
-        };
-        let sv = source.vertices();
-        let (mut signed, mut total) = (0.0, 0.0);
-        for t in source.faces() {
-            let [a, b, c] = t.map(|x| x as usize);
-            let img = cross(sub(pos[b], pos[a]), sub(pos[c], pos[a]));
-            let scale = norm(sub(pos[b], pos[a])).max(norm(sub(pos[c], pos[a])));
-            if norm(img) <= 1e-12 * scale * scale || scale == 0.0 {
-                continue;
-            }
-            let n = [0, 1, 2].map(|d| nor[a][d] + nor[b][d] + nor[c][d]);
-            let s = dot(img, n);
-            if s == 0.0 {
-                continue;
-            }
-            let area = 0.5 * norm(cross(sub(sv[b], sv[a]), sub(sv[c], sv[a])));
-            signed += area * s.signum();
-            total += area;
-        }
-        if total > 0.0 { signed / total } else { 0.0 }
+        let pts: Vec<Option<SurfacePoint>> = self
+            .to_precise(target)
+            .points
+            .into_iter()
+            .map(Some)
+            .collect();
+        orientation_agreement(source, target, &pts)
     }
     /// Number of rows whose image differs from `other`'s (a different target vertex, or a
     /// different face or weights); rows of different kinds compare their precise forms.
@@ -381,4 +336,57 @@ impl PreciseMap {
             &self.triplets(target),
         )
     }
+}
+
+/// Orientation agreement of a map M1 → M2 given as the image of each source vertex (`None`
+/// for an unmatched row), in [−1, 1]: over the faces of the source, weighted by their area,
+/// the mean sign of (image triangle normal) · (target normal there). The image triangle of
+/// face (a, b, c) has the images of a, b, c as corners; the target normal is the sum of the
+/// target's vertex normals interpolated at the three images. Faces with an unmatched corner
+/// or a degenerate image (collapsed to a point or a segment) are left out; 0 when all are.
+///
+/// An orientation-preserving map scores near 1, its mirror image (an intrinsic reflection,
+/// such as a left ↔ right swap of a body, reverses orientation) near −1, and a map mirrored on
+/// some parts only in between. It needs no ground truth. Measured as a way to choose among
+/// automatic starts on FAUST it did not tell the mirrored ones apart (docs/architecture.md).
+pub fn orientation_agreement(
+    source: &TriMesh,
+    target: &TriMesh,
+    images: &[Option<SurfacePoint>],
+) -> f64 {
+    use crate::geometry::{cross, dot, norm, sub, vertex_normals};
+    let vn = vertex_normals(target);
+    let at = |sp: &SurfacePoint| -> ([f64; 3], [f64; 3]) {
+        let f = target.faces()[sp.face as usize];
+        let mut n = [0.0; 3];
+        for (c, &w) in f.iter().zip(&sp.bary) {
+            for (nd, vd) in n.iter_mut().zip(vn[*c as usize]) {
+                *nd += w * vd;
+            }
+        }
+        (sp.position(target), n)
+    };
+    let img: Vec<Option<([f64; 3], [f64; 3])>> =
+        images.iter().map(|p| p.as_ref().map(at)).collect();
+    let sv = source.vertices();
+    let (mut signed, mut total) = (0.0, 0.0);
+    for t in source.faces() {
+        let [a, b, c] = t.map(|x| x as usize);
+        let (Some((pa, na)), Some((pb, nb)), Some((pc, nc))) = (img[a], img[b], img[c]) else {
+            continue;
+        };
+        let n_img = cross(sub(pb, pa), sub(pc, pa));
+        let scale = norm(sub(pb, pa)).max(norm(sub(pc, pa)));
+        if scale == 0.0 || norm(n_img) <= 1e-12 * scale * scale {
+            continue;
+        }
+        let s = dot(n_img, [0, 1, 2].map(|d| na[d] + nb[d] + nc[d]));
+        if s == 0.0 {
+            continue;
+        }
+        let area = 0.5 * norm(cross(sub(sv[b], sv[a]), sub(sv[c], sv[a])));
+        signed += area * s.signum();
+        total += area;
+    }
+    if total > 0.0 { signed / total } else { 0.0 }
 }

@@ -288,6 +288,17 @@ fn orientation_agreement_tells_a_map_from_its_mirror() {
     let vm = PointwiseMap::Vertex(exact.to_vertex_map(tgt));
     let c = vm.orientation_agreement(src, tgt);
     assert!(c > 0.9, "rounded map: {c}");
+    // Unmatched rows leave their faces out; the rest keep the sign.
+    let mut partial: Vec<_> = pair.ground_truth.points.iter().copied().map(Some).collect();
+    for p in partial.iter_mut().step_by(3) {
+        *p = None;
+    }
+    let u = noniso_mesh::map::orientation_agreement(src, tgt, &partial);
+    assert!(u > 0.999, "partial exact map: {u}");
+    assert_eq!(
+        noniso_mesh::map::orientation_agreement(src, tgt, &vec![None; v.len()]),
+        0.0
+    );
     // A constant map has only degenerate images.
     let k = PointwiseMap::Precise(PreciseMap {
         points: vec![pair.ground_truth.points[0]; v.len()],
