@@ -1,6 +1,7 @@
 //! `cargo xtask repro elastic [--dataset tosca|faust|both] [--pairs N] [--faust-pairs N]
 //! [--jobs J] [--iterations K]`: the elastic correspondence (thesis ch. 4) on benchmark test
-//! pairs, written to `docs/repro/40_elastic.md`:
+//! pairs, written to `docs/repro/40_elastic.md` (TOSCA) and `docs/repro/40b_elastic_faust.md`
+//! (FAUST), each dataset rewriting only its own section:
 //! - table4.1 analogue (SHREC'07 is not in the shared data): TOSCA non-iso 5k, per class pair
 //!   set, the mean-curvature error summed over the pairs (as Table 4.1) and the mean geodesic
 //!   error and median conformal distortion, for the published WKSini_direct start, ZoomOut and
@@ -11,8 +12,9 @@
 //!   17 landmarks, not available), RHM from it, elastic from RHM; cumulative curves of the
 //!   geodesic error, the conformal distortion and the area distortion.
 //!
-//! Finished pairs are kept in `target/repro-elastic/<dataset>-<K>.jsonl`, so an interrupted run
-//! resumes.
+//! Finished pairs are kept in `target/repro-elastic/<dataset>-<K>[-<start weights>].jsonl`, so
+//! an interrupted run resumes (FAUST's key names the automatic start's weights, so a change of
+//! the default starts a new log).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -308,6 +310,38 @@ fn curves(fig: &str, title: &str, group: &[&Value], order: &[&str]) -> R<String>
     Ok(md)
 }
 
+/// The automatic start's weights, as they name FAUST's log and its section.
+fn start_weights() -> (f64, usize) {
+    let e = &MatchOptions::default().auto.estimate;
+    (e.orient_mu, e.descr_comm_stride)
+}
+
+fn cache_key(ds: Dataset, k: usize) -> String {
+    if ds == Dataset::Faust5k {
+        let (o, st) = start_weights();
+        format!("{}-{k}-orient{o}-stride{st}", ds.dir_name())
+    } else {
+        format!("{}-{k}", ds.dir_name())
+    }
+}
+
+/// What a section's rows are: the settings shared by both datasets and those of `ds`.
+fn method(ds: Dataset, k: usize) -> String {
+    let mut m = format!(
+        "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed; RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes with our estimator (not [KSNS07]), summed over the pairs of a set as in Table 4.1 and averaged. Seconds per pair of the stages, both directions. "
+    );
+    if ds == Dataset::ToscaNoniso5k {
+        m.push_str("SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published WKSini_direct maps in both directions; elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n");
+    } else {
+        let (o, st) = start_weights();
+        let _ = write!(
+            m,
+            "Start: the automatic one of `noniso match` (orientation weight {o}, descriptor commutativity on every {st}th WKS; the thesis used HOT from 17 landmarks, not available), then `zoomout,rhm,elastic`. Intra-subject pairs: E_inj with η = 0.01, which leaves M2 → M1 as RHM gave it; inter-subject pairs: E_bij with η = 0.001.\n\n"
+        );
+    }
+    m
+}
+
 pub fn run_repro(args: &[&str]) -> R<()> {
     let mut which = "both".to_string();
     let mut tosca_pairs = 16usize;
@@ -353,18 +387,12 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     for (ds, n) in sets {
         let t_ds = Instant::now();
         let mut md = String::new();
-        if ds == Dataset::ToscaNoniso5k {
-            md.push_str(
-                "## elastic: elastic correspondence on the benchmark test pairs (thesis ch. 4)\n\n",
-            );
-            let _ = writeln!(
-                md,
-                "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, starting from RHM's two maps (the pipeline's `rhm,elastic`); RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. The injective model (FAUST intra) leaves M2 → M1 as RHM gave it. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes with our estimator (not [KSNS07]), summed over the pairs of a set as in Table 4.1 and averaged. Seconds per pair of the stages, both directions.\n"
-            );
+        md.push_str(if ds == Dataset::ToscaNoniso5k {
+            "## elastic: elastic correspondence on TOSCA non-iso (thesis Table 4.1 analogue)\n\n"
         } else {
-            md.push_str("## elastic on FAUST (thesis fig4.9)\n\n");
-            md.push_str("As the elastic section above (same settings and columns); the start is the automatic one of `noniso match`.\n\n");
-        }
+            "## elastic: elastic correspondence on FAUST (thesis fig4.9)\n\n"
+        });
+        md += &method(ds, k);
         let paths = DatasetPaths::new(&root, ds);
         let list = read_test_pairs(paths.test_pairs()).map_err(s)?;
         let all = list.len();
@@ -382,7 +410,7 @@ pub fn run_repro(args: &[&str]) -> R<()> {
         };
         let done: BTreeMap<String, Value> = run_pairs_resumable(
             "repro-elastic",
-            &format!("{}-{k}", ds.dir_name()),
+            &cache_key(ds, k),
             &format!("repro elastic {}", ds.dir_name()),
             &pairs,
             jobs,

@@ -295,15 +295,16 @@ fn fig4_8() -> R<String> {
 /// The FAUST pair of the elastic figures, prepared by the pipeline, with its automatic ZoomOut
 /// start in both directions (forward map and nearest-neighbour inverse).
 fn faust_start(a: &str, b: &str) -> R<(noniso_match::BenchmarkPair, PreciseMap, PreciseMap, f64)> {
-    use noniso_match::{BenchmarkPair, MatchOptions, Stage, run};
+    use noniso_match::{BenchmarkPair, Stage, run};
     let root = crate::data::data_root();
     let bp = BenchmarkPair::load(&root, noniso_eval::Dataset::Faust5k, a, b, 80).map_err(s)?;
     let t = Instant::now();
+    // The start's weights pinned as the elastic bench's (the figures were made from it).
     let z = run(
         &bp.problem,
         &noniso_refine::Init::Automatic,
         &[Stage::ZoomOut],
-        &MatchOptions::default(),
+        &crate::bench_elastic::pinned_start(),
         &mut |_| {},
     )
     .map_err(s)?;
@@ -659,7 +660,7 @@ pub fn fig4_18() -> R<String> {
 /// rings along the target's edges (our substitute for the thesis's area-preserving vector-field
 /// flows, which are not available); where the final maps land relative to each other.
 pub fn fig4_7() -> R<String> {
-    use noniso_match::{MatchOptions, Stage, run};
+    use noniso_match::{Stage, run};
     use noniso_mesh::PointwiseMap;
     let root = crate::data::data_root();
     let paths = noniso_eval::DatasetPaths::new(&root, noniso_eval::Dataset::Faust5k);
@@ -684,7 +685,7 @@ pub fn fig4_7() -> R<String> {
         p,
         &noniso_refine::Init::Automatic,
         &Stage::parse_chain("zoomout,dnd").map_err(s)?,
-        &MatchOptions::default(),
+        &crate::bench_elastic::pinned_start(),
         &mut |_| {},
     )
     .map_err(s)?;

@@ -717,7 +717,7 @@ fn match_faust_automatic(root: &Path) -> Result<Vec<Figure>, String> {
         Figure::accuracy("zoomout_geodesic_error_mean", ez / n),
         Figure::accuracy("zoomout_dnd_geodesic_error_mean", ed / n),
         Figure::accuracy("zoomout_dnd_conformal_median", cd / n),
-        Figure::timing("run_s", t_run),
+        Figure::timing("run_s_per_pair", t_run / n),
     ])
 }
 

@@ -349,11 +349,20 @@ impl PreciseMap {
 /// such as a left ↔ right swap of a body, reverses orientation) near −1, and a map mirrored on
 /// some parts only in between. It needs no ground truth. Measured as a way to choose among
 /// automatic starts on FAUST it did not tell the mirrored ones apart (docs/architecture.md).
+///
+/// # Panics
+/// When `images` does not have one row per source vertex or names a face the target does not
+/// have (check the map against the meshes first, as `validate` does).
 pub fn orientation_agreement(
     source: &TriMesh,
     target: &TriMesh,
     images: &[Option<SurfacePoint>],
 ) -> f64 {
+    assert_eq!(
+        images.len(),
+        source.n_vertices(),
+        "orientation_agreement: one image per source vertex"
+    );
     use crate::geometry::{cross, dot, norm, sub, vertex_normals};
     let vn = vertex_normals(target);
     let at = |sp: &SurfacePoint| -> ([f64; 3], [f64; 3]) {

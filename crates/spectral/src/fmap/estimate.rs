@@ -32,7 +32,7 @@ pub struct FmapEstimateOptions {
     pub descr_comm_mu: f64,
     /// Use every `descr_comm_stride`-th descriptor for the commutativity and orientation terms
     /// (a cheaper approximation; pyFM's `fit` builds the operators of every descriptor it
-    /// keeps). Default 5; the automatic start uses 1.
+    /// keeps). Default 5, as the automatic start.
     pub descr_comm_stride: usize,
     /// Weight of the orientation-preserving term (Ren et al. 2018) ½ Σ_f ‖C12 R2_f − R1_f C12‖²_F
     /// with R_f = Ψ† ⟨n × ∇f, ∇·⟩ Ψ, the derivative along the rotated descriptor gradient
