@@ -217,12 +217,8 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
     }
     let _ = writeln!(
         md,
-        "Command: `cargo xtask bench elastic{}`.\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        }
+        "Command: `{}`.\n",
+        crate::repro::command_line("bench elastic", args)
     );
     println!("{md}");
     Ok(())

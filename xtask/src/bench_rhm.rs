@@ -617,12 +617,8 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
     }
     let _ = writeln!(
         md,
-        "Command: `cargo xtask bench rhm{}` ({:.0} s).\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        },
+        "Command: `{}` ({:.0} s).\n",
+        crate::repro::command_line("bench rhm", args),
         t_all.elapsed().as_secs_f64()
     );
     let out = workspace_root()

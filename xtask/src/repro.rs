@@ -24,6 +24,16 @@ pub fn figures() -> PathBuf {
     docs().join("figures")
 }
 
+/// The command line a report names: `cargo xtask CMD` and the arguments it ran with.
+pub fn command_line<S: AsRef<str>>(cmd: &str, args: &[S]) -> String {
+    let mut c = format!("cargo xtask {cmd}");
+    for a in args {
+        c.push(' ');
+        c.push_str(a.as_ref());
+    }
+    c
+}
+
 /// Writes a section and rebuilds `docs/reproductions.md` from every section, in name order.
 pub fn write_section(id: &str, body: &str) -> Result<(), String> {
     let dir = docs().join("repro");

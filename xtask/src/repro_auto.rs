@@ -242,12 +242,8 @@ pub fn run_repro(args: &[&str]) -> Result<(), String> {
     }
     let _ = writeln!(
         md,
-        "\nCommand: `cargo xtask repro auto-start{}` ({:.0} s).\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        },
+        "\nCommand: `{}` ({:.0} s).\n",
+        crate::repro::command_line("repro auto-start", args),
         t0.elapsed().as_secs_f64()
     );
     if partial {

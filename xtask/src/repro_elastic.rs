@@ -366,14 +366,7 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     }
     let t0 = Instant::now();
     let root = crate::data::data_root();
-    let command = format!(
-        "cargo xtask repro elastic{}",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        }
-    );
+    let command = crate::repro::command_line("repro elastic", args);
     let mut sets: Vec<(Dataset, usize)> = Vec::new();
     if which != "faust" {
         sets.push((Dataset::ToscaNoniso5k, tosca_pairs));

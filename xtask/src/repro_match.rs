@@ -111,12 +111,8 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     }
     let _ = writeln!(
         md,
-        "Command: `cargo xtask repro match{}` ({:.0} s).\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        },
+        "Command: `{}` ({:.0} s).\n",
+        crate::repro::command_line("repro match", args),
         t0.elapsed().as_secs_f64()
     );
     if n_pairs == usize::MAX && which == "both" {

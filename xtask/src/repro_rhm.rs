@@ -214,12 +214,8 @@ pub fn run_repro(args: &[&str]) -> R<()> {
         }
     };
     let command = format!(
-        "Command: `cargo xtask repro rhm{}`",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        }
+        "Command: `{}`",
+        crate::repro::command_line("repro rhm", args)
     );
     let mut printed = String::new();
     for (ds, n) in sets {

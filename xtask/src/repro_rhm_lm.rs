@@ -302,12 +302,8 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     }
     let _ = writeln!(
         md,
-        "Command: `cargo xtask repro fig3.6{}` ({:.0} s).\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        },
+        "Command: `{}` ({:.0} s).\n",
+        crate::repro::command_line("repro fig3.6", args),
         t0.elapsed().as_secs_f64()
     );
     write_section("37_fig3.6", &md)?;

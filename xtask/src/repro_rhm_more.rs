@@ -108,12 +108,8 @@ pub fn fig3_10(args: &[&str]) -> R<()> {
     }
     let _ = writeln!(
         md,
-        "\nCommand: `cargo xtask repro fig3.10{}` ({:.0} s).\n",
-        if args.is_empty() {
-            String::new()
-        } else {
-            format!(" {}", args.join(" "))
-        },
+        "\nCommand: `{}` ({:.0} s).\n",
+        crate::repro::command_line("repro fig3.10", args),
         t0.elapsed().as_secs_f64()
     );
     write_section("38_fig3.10", &md)?;

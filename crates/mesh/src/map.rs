@@ -377,9 +377,8 @@ pub fn orientation_agreement(
     };
     let img: Vec<Option<([f64; 3], [f64; 3])>> =
         images.iter().map(|p| p.as_ref().map(at)).collect();
-    let sv = source.vertices();
     let (mut signed, mut total) = (0.0, 0.0);
-    for t in source.faces() {
+    for (t, &area) in source.faces().iter().zip(source.face_areas()) {
         let [a, b, c] = t.map(|x| x as usize);
         let (Some((pa, na)), Some((pb, nb)), Some((pc, nc))) = (img[a], img[b], img[c]) else {
             continue;
@@ -393,7 +392,6 @@ pub fn orientation_agreement(
         if s == 0.0 {
             continue;
         }
-        let area = 0.5 * norm(cross(sub(sv[b], sv[a]), sub(sv[c], sv[a])));
         signed += area * s.signum();
         total += area;
     }
