@@ -1,5 +1,5 @@
 //! `cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm]
-//! [--eta η] [--injective] [--warm-memory | --fresh-memory]`: the elastic correspondence (thesis ch. 4) on the first test pair
+//! [--eta η] [--injective] [--warm-memory | --fresh-memory] [--line-evals N] [--tol T]`: the elastic correspondence (thesis ch. 4) on the first test pair
 //! of FAUST 5k and of TOSCA non-iso 5k, K = 300 outer iterations by default, with the time split
 //! between P-steps (projections in R^6), energy/gradient evaluations and the rest of the
 //! V-steps (L-BFGS two-loop recursion, line-search vector work, edge masks), and the maps
@@ -20,7 +20,7 @@ use noniso_refine::elastic::{
     ElasticOptions, ElasticResult, ElasticStart, Model, elastic_with_progress,
 };
 
-const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective] [--warm-memory | --fresh-memory] | --argmin";
+const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective] [--warm-memory | --fresh-memory] [--line-evals N] [--tol T (0: all K outer iterations)] | --argmin";
 
 fn s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
@@ -70,6 +70,10 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             "--injective" => opts.model = Model::Injective,
             "--warm-memory" => opts.warm_memory = true,
             "--fresh-memory" => opts.warm_memory = false,
+            "--tol" => opts.tol = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?,
+            "--line-evals" => {
+                opts.lbfgs.max_line_evals = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?
+            }
             "--start" => {
                 start_rhm = match it.next().map(String::as_str) {
                     Some("rhm") => true,
@@ -183,7 +187,7 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             "### {ds:?} {sa} → {sb} ({} ↔ {} vertices)\n\n\
              | | seconds | share |\n|---|---:|---:|\n\
              | P-steps (R^6 projections, refits) | {:.1} | {:.0} % |\n\
-             | energy + gradient evaluations ({} in all, {:.2} ms each) | {:.1} | {:.0} % |\n\
+             | energy + gradient evaluations ({} in all, {} of them refreshes after an edge-set change; {:.2} ms each) | {:.1} | {:.0} % |\n\
              | rest of the V-steps (two-loop recursion, line-search vectors, edge masks) | {:.1} | {:.0} % |\n\
              | records (all terms per iteration) | {:.1} | {:.0} % |\n\
              | **{} outer iterations** ({}) | **{:.1}** ({:.2} s each) | |\n\n\
@@ -194,6 +198,7 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             i.time_p_s,
             100.0 * i.time_p_s / t_el,
             i.evaluations,
+            i.refreshes,
             1e3 * i.time_eval_s / i.evaluations.max(1) as f64,
             i.time_eval_s,
             100.0 * i.time_eval_s / t_el,

@@ -303,6 +303,25 @@ impl ProjectionTarget {
         Ok(())
     }
 
+    /// [`Self::set_block_weights`] then [`Self::set_columns`] with one refit instead of two
+    /// (an alternation whose weights and coordinates both change every step).
+    ///
+    /// # Errors
+    /// As the two; nothing is changed on error.
+    pub fn set_weights_and_columns(
+        &mut self,
+        blocks: &[(usize, f64)],
+        first: usize,
+        block: faer::MatRef<'_, f64>,
+    ) -> Result<()> {
+        let mut mesh = self.mesh.clone();
+        mesh.set_block_weights(blocks)?;
+        mesh.set_columns(first, block)?;
+        self.mesh = mesh;
+        self.refit();
+        Ok(())
+    }
+
     /// Changes the block-weighted metric (see [`EmbeddedMesh::with_block_weights`]) and refits
     /// the search structures.
     ///

@@ -510,3 +510,56 @@ fn updates_with_bad_coordinates_are_refused_and_change_nothing() {
         Err(ProjectError::QueryLength { .. })
     ));
 }
+
+/// One refit for new weights and new columns gives what the two separate updates give, and
+/// what a target built afresh on the final coordinates gives; a bad update changes nothing.
+#[test]
+fn weights_and_columns_in_one_refit() {
+    let (mesh, q) = smooth_case(6, 16, 300, 0.05, 21);
+    let n = mesh.n_vertices();
+    let mut rng = SmallRng::seed_from_u64(21);
+    let block = faer::Mat::<f64>::from_fn(n, 3, |r, c| {
+        mesh.vertex(r)[3 + c] + 0.05 * rng.random_range(-1.0..1.0)
+    });
+    let w0 = [(3usize, 1.0), (3usize, 1.0)];
+    let w1 = [(3usize, 9.0), (3usize, 0.5)];
+    let base = mesh.clone().with_block_weights(&w0).unwrap();
+    let opts = ProjectOptions::default();
+    let mut one = ProjectionTarget::new(base.clone(), &opts);
+    let mut two = ProjectionTarget::new(base.clone(), &opts);
+    // Build the trees first, so that both refit them.
+    one.project(&q).unwrap();
+    two.project(&q).unwrap();
+    one.set_weights_and_columns(&w1, 3, block.as_ref()).unwrap();
+    two.set_block_weights(&w1).unwrap();
+    two.set_columns(3, block.as_ref()).unwrap();
+    let mut fresh_mesh = mesh.clone();
+    fresh_mesh.set_columns(3, block.as_ref()).unwrap();
+    let fresh = ProjectionTarget::new(fresh_mesh.with_block_weights(&w1).unwrap(), &opts);
+    let (a, b, c) = (
+        one.project(&q).unwrap(),
+        two.project(&q).unwrap(),
+        fresh.project(&q).unwrap(),
+    );
+    assert_eq!(a.points, b.points);
+    assert_eq!(a.sq_dist, b.sq_dist);
+    for i in 0..a.points.len() {
+        assert_eq!(a.points[i].face, c.points[i].face, "query {i}");
+        assert!((a.sq_dist[i] - c.sq_dist[i]).abs() <= 1e-12 * c.sq_dist[i] + 1e-15);
+    }
+    // The update moved the answers (otherwise the test would test nothing).
+    let before = ProjectionTarget::new(base, &opts).project(&q).unwrap();
+    assert!(
+        a.points
+            .iter()
+            .zip(&before.points)
+            .any(|(x, y)| x.face != y.face)
+    );
+    // A bad weight is refused and leaves the target as it was.
+    let bad = one.set_weights_and_columns(&[(3, -1.0), (3, 1.0)], 3, block.as_ref());
+    assert!(
+        matches!(bad, Err(ProjectError::BlockWeight { .. })),
+        "{bad:?}"
+    );
+    assert_eq!(one.project(&q).unwrap().points, a.points);
+}

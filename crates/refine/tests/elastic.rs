@@ -420,14 +420,17 @@ fn scaling_a_mesh_leaves_the_map_unchanged() {
         .unwrap()
     };
     let run = |m1: &TriMesh| run_with(m1, &opts);
+    // max_i ‖s x_i − y_i‖∞.
+    let far = |x: &[[f64; 3]], y: &[[f64; 3]], s: f64| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (0..3).map(|k| (s * p[k] - q[k]).abs()).fold(0.0, f64::max))
+            .fold(0.0, f64::max)
+    };
     let (a, b) = (run(&pair.source), run(&big));
     let ia = a.map12.images(&pair.target);
     let ib = b.map12.images(&pair.target);
-    let d = ia
-        .iter()
-        .zip(&ib)
-        .map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f64::max))
-        .fold(0.0, f64::max);
+    let d = far(&ia, &ib, 1.0);
     // A method that depended on the units would differ by O(h) after one iteration; the
     // rounding differences of the two scalings (1e-16) grow through the nonlinear V-steps
     // (to ~1e-10 after 2 outer iterations, ~1e-6 after 5), hence the short run.
@@ -436,49 +439,44 @@ fn scaling_a_mesh_leaves_the_map_unchanged() {
     // V21 is returned in the units of M1: three times larger for the big mesh.
     let (va, vb) = (a.v21.unwrap(), b.v21.unwrap());
     let h1 = pair.source.mean_edge_length();
-    let dv = va
-        .iter()
-        .zip(&vb)
-        .map(|(p, q)| {
-            (0..3)
-                .map(|k| (3.0 * p[k] - q[k]).abs())
-                .fold(0.0, f64::max)
-        })
-        .fold(0.0, f64::max);
-    assert!(dv < 3.0 * 1e-5 * h1, "{dv}");
+    let dv = far(&va, &vb, 3.0);
+    // V21 sits in flat directions of the non-converged V-steps, where rounding differences grow
+    // further: compare with the same run on M1 with every vertex moved by 1e-12 of an edge
+    // (measured 1.4e-8 scaled against 5.3e-7 jittered, h1 = 0.30), while a unit-dependent
+    // method would differ by O(h1).
+    let jitter = |seed: u64| {
+        let mut rng = SmallRng::seed_from_u64(seed);
+        let v = pair
+            .source
+            .vertices()
+            .iter()
+            .map(|p| p.map(|x| x + 1e-12 * h1 * (2.0 * rng.random::<f64>() - 1.0)))
+            .collect::<Vec<_>>();
+        TriMesh::new(v, pair.source.faces().to_vec()).unwrap()
+    };
+    let vj = run(&jitter(3)).v21.unwrap();
+    let dj = far(&va, &vj, 1.0);
+    assert!(
+        dv <= dj.max(1e-9 * h1) && dj < 1e-3 * h1,
+        "scaled {dv}, jittered {dj} (h1 = {h1})"
+    );
     // With the memory carried across V-steps, the second V-step starts from pairs (s, y) of
-    // tiny late steps, whose rounding the non-converged L-BFGS amplifies (the same counts,
-    // energies equal to 2e-9, V21 to 1.3e-5 here). Units must still change nothing beyond
-    // what rounding changes: the scaled run's map must be as close to the original's as a run
-    // on the original with every vertex moved by 1e-12 of an edge (measured: 6.7e-11 against
-    // 7.7e-9, h = 0.28), while a unit-dependent method would differ by O(h).
+    // tiny late steps, whose rounding the non-converged L-BFGS amplifies. Units must still
+    // change nothing beyond what rounding changes: the scaled run's V12 must be as close to
+    // the original's as a run on the original with every vertex moved by 1e-12 of an edge
+    // (measured: 5.3e-12 against 6.0e-10, h = 0.28; the carried memory itself moves V12 by
+    // 2.7e-6 against the fresh run), while a unit-dependent method would differ by O(h).
     let warm = ElasticOptions::default().with_iterations(ITS);
     assert!(warm.warm_memory);
-    let mut rng = SmallRng::seed_from_u64(3);
-    let jittered = pair
-        .source
-        .vertices()
-        .iter()
-        .map(|p| p.map(|x| x + 1e-12 * h1 * (2.0 * rng.random::<f64>() - 1.0)))
-        .collect::<Vec<_>>();
-    let jittered = TriMesh::new(jittered, pair.source.faces().to_vec()).unwrap();
+    let jittered = jitter(3);
     let (wa, wb, wj) = (
         run_with(&pair.source, &warm),
         run_with(&big, &warm),
         run_with(&jittered, &warm),
     );
-    let far = |x: &[[f64; 3]], y: &[[f64; 3]], s: f64| {
-        x.iter()
-            .zip(y)
-            .map(|(p, q)| (0..3).map(|k| (s * p[k] - q[k]).abs()).fold(0.0, f64::max))
-            .fold(0.0, f64::max)
-    };
-    let (ta, tb, tj) = (
-        wa.map12.images(&pair.target),
-        wb.map12.images(&pair.target),
-        wj.map12.images(&pair.target),
-    );
-    let (d_scale, d_jitter) = (far(&ta, &tb, 1.0), far(&ta, &tj, 1.0));
+    // V12 of the last outer iteration, whose V-step started from the carried pairs (the maps
+    // of the last P-step were computed before it). V12 lives near M2, whose units are kept.
+    let (d_scale, d_jitter) = (far(&wa.v12, &wb.v12, 1.0), far(&wa.v12, &wj.v12, 1.0));
     assert!(
         d_scale <= d_jitter.max(1e-9 * h) && d_jitter < 1e-3 * h,
         "scaled {d_scale}, jittered {d_jitter} (h = {h})"

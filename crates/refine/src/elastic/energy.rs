@@ -172,9 +172,7 @@ where
         return f(0..n, grad);
     }
     let parts = threads.min(n / CHUNK).max(2);
-    let bounds: Vec<std::ops::Range<usize>> = (0..parts)
-        .map(|i| i * n / parts..(i + 1) * n / parts)
-        .collect();
+    let bounds: Vec<std::ops::Range<usize>> = (0..parts).map(|i| part(n, parts, i)).collect();
     match grad {
         None => bounds
             .into_par_iter()
@@ -202,6 +200,25 @@ where
             e
         }
     }
+}
+
+/// The `p`-th of `parts` near-equal consecutive ranges of `0..n`.
+pub(crate) fn part(n: usize, parts: usize, p: usize) -> std::ops::Range<usize> {
+    p * n / parts..(p + 1) * n / parts
+}
+
+/// Reusable buffers of the V-steps: the gradients of [`Reference::fused`], one per parallel
+/// part but the first (which writes into the caller's gradient), and the face flags of the
+/// admissible edge set.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Scratch {
+    grads: Vec<Vec<f64>>,
+    /// Unit normal and 1/|N| per deformed face.
+    normals: Vec<[f64; 4]>,
+    /// Per part, the bending gradient's vector W_t per face (see [`Reference::fused`]).
+    face_w: Vec<Vec<[f64; 3]>>,
+    /// Per-face flags of [`Reference::update_admissible`].
+    pub(crate) faces_ok: Vec<bool>,
 }
 
 /// Flattens vertex positions.
@@ -334,20 +351,25 @@ impl Reference {
     /// (scaled by `s`) when given.
     pub fn membrane(&self, m: &Material, x: &[f64], grad: Option<(&mut [f64], f64)>) -> f64 {
         par_sum(self.faces.len(), grad, |r, g| {
-            self.membrane_range(m, x, r, g)
+            self.membrane_range(m, x, r, g, None)
         })
     }
 
+    /// The membrane terms of the faces in `range`; when `normals` is given (one slot per face
+    /// of the range), it receives each face's unit normal and 1/|N| (zeros for a degenerate
+    /// face), for [`Self::fused`]'s bending pass.
     fn membrane_range(
         &self,
         m: &Material,
         x: &[f64],
         range: std::ops::Range<usize>,
         grad: Option<(&mut [f64], f64)>,
+        mut normals: Option<&mut [[f64; 4]]>,
     ) -> f64 {
         let mu = m.mu;
         let mut e = 0.0;
         let mut grad = grad;
+        let first = range.start;
         for t in range {
             let f = &self.faces[t];
             let p = [at(x, f[0]), at(x, f[1]), at(x, f[2])];
@@ -358,7 +380,16 @@ impl Reference {
                 (c[0] * dot(ed[0], ed[0]) + c[1] * dot(ed[1], ed[1]) + c[2] * dot(ed[2], ed[2]))
                     / (2.0 * a);
             let nn = cross(ed[2], scale(-1.0, ed[1]));
-            let det = dot(nn, nn) / self.n2[t];
+            let nn2 = dot(nn, nn);
+            let det = nn2 / self.n2[t];
+            if let Some(out) = normals.as_mut() {
+                let l = nn2.sqrt();
+                out[t - first] = if l > 0.0 && l.is_finite() {
+                    [nn[0] / l, nn[1] / l, nn[2] / l, 1.0 / l]
+                } else {
+                    [0.0; 4]
+                };
+            }
             e += a * m.w(tr, det);
             if let Some((g, s)) = grad.as_mut() {
                 let cd = m.dw_ddet(det) / (2.0 * a);
@@ -377,23 +408,213 @@ impl Reference {
         e
     }
 
+    /// α W_mem + η W_bnd (over the flaps with `mask[e]` true) plus `extra(p, parts, grad)`,
+    /// writing the gradient of the sum into `grad` (overwritten), in parallel parts: part p
+    /// of `parts` takes its share of the faces, of the flaps and (through `extra`) of any
+    /// further terms, adding into a gradient buffer of its own (the caller's `grad` for part
+    /// 0); the buffers are summed in part order, so the result does not depend on the
+    /// scheduling. The same sums as [`Self::membrane`] and [`Self::bending`] without
+    /// allocating, which is what the V-steps repeat.
+    ///
+    /// The cosine bending runs in three passes instead of one loop over flaps: (A) per face,
+    /// the membrane term and the unit normal n̂_t; (B) per flap, w (ĉ − c)² with c = n̂_k·n̂_l,
+    /// and the vectors W_t += ∂/∂n̂_t projected, (I − n̂ n̂ᵀ) ∂/∂n̂_t / |N_t|, of both faces;
+    /// (C) per face (a, b, c), ∇_a += (x_b − x_c) × W_t and cyclically. The gradient of a
+    /// flap term is linear in those vectors, so each face's normal and its three cross
+    /// products are computed once instead of once per adjacent flap.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn fused<F>(
+        &self,
+        m: &Material,
+        kind: Bending,
+        x: &[f64],
+        mask: Option<&[bool]>,
+        (alpha, eta): (f64, f64),
+        grad: &mut [f64],
+        scratch: &mut Scratch,
+        extra: F,
+    ) -> f64
+    where
+        F: Fn(usize, usize, &mut [f64]) -> f64 + Sync,
+    {
+        use rayon::prelude::*;
+        let (nf, ne) = (self.faces.len(), self.flaps.len());
+        let parts = rayon::current_num_threads().min(nf.max(ne) / CHUNK).max(1);
+        let len = grad.len();
+        scratch.grads.resize_with(parts - 1, Vec::new);
+        let mut bufs: Vec<&mut [f64]> = Vec::with_capacity(parts);
+        bufs.push(grad);
+        for b in scratch.grads.iter_mut() {
+            b.resize(len, 0.0);
+            bufs.push(&mut b[..]);
+        }
+        let cosine = eta > 0.0 && kind == Bending::Cosine;
+        let e: f64 = if !cosine {
+            let run = |p: usize, buf: &mut [f64]| -> f64 {
+                buf.fill(0.0);
+                let mut e = alpha
+                    * self.membrane_range(m, x, part(nf, parts, p), Some((&mut *buf, alpha)), None);
+                if eta > 0.0 {
+                    e += eta
+                        * self.bending_range(
+                            kind,
+                            x,
+                            mask,
+                            part(ne, parts, p),
+                            Some((&mut *buf, eta)),
+                        );
+                }
+                e + extra(p, parts, buf)
+            };
+            bufs.par_iter_mut()
+                .enumerate()
+                .map(|(p, b)| run(p, b))
+                .collect::<Vec<f64>>()
+                .iter()
+                .sum()
+        } else {
+            // (A) membrane and normals.
+            scratch.normals.resize(nf, [0.0; 4]);
+            let mut chunks: Vec<&mut [[f64; 4]]> = Vec::with_capacity(parts);
+            let mut rest = &mut scratch.normals[..];
+            for p in 0..parts {
+                let (a, b) = rest.split_at_mut(part(nf, parts, p).len());
+                chunks.push(a);
+                rest = b;
+            }
+            let e_mem: Vec<f64> = bufs
+                .par_iter_mut()
+                .zip(chunks.par_iter_mut())
+                .enumerate()
+                .map(|(p, (b, nc))| {
+                    b.fill(0.0);
+                    alpha
+                        * self.membrane_range(
+                            m,
+                            x,
+                            part(nf, parts, p),
+                            Some((&mut **b, alpha)),
+                            Some(&mut **nc),
+                        )
+                })
+                .collect();
+            // (B) flaps.
+            scratch.face_w.resize_with(parts, Vec::new);
+            let normals = &scratch.normals;
+            let e_bnd: Vec<f64> = scratch
+                .face_w
+                .par_iter_mut()
+                .enumerate()
+                .map(|(p, w)| {
+                    w.clear();
+                    w.resize(nf, [0.0; 3]);
+                    eta * self.cosine_flaps(normals, mask, part(ne, parts, p), w, eta)
+                })
+                .collect();
+            // (C) the vectors W_t to vertex gradients, and the extra terms.
+            let face_w = &scratch.face_w;
+            let e_extra: Vec<f64> = bufs
+                .par_iter_mut()
+                .enumerate()
+                .map(|(p, b)| {
+                    for t in part(nf, parts, p) {
+                        let mut w = [0.0; 3];
+                        for fw in face_w {
+                            for d in 0..3 {
+                                w[d] += fw[t][d];
+                            }
+                        }
+                        if w == [0.0; 3] {
+                            continue;
+                        }
+                        let f = self.faces[t];
+                        let q = [at(x, f[0]), at(x, f[1]), at(x, f[2])];
+                        add_to(b, f[0], 1.0, cross(sub(q[1], q[2]), w));
+                        add_to(b, f[1], 1.0, cross(sub(q[2], q[0]), w));
+                        add_to(b, f[2], 1.0, cross(sub(q[0], q[1]), w));
+                    }
+                    extra(p, parts, b)
+                })
+                .collect();
+            e_mem.iter().sum::<f64>() + e_bnd.iter().sum::<f64>() + e_extra.iter().sum::<f64>()
+        };
+        let (first, rest) = bufs.split_first_mut().expect("one part or more");
+        for b in rest {
+            for (gi, bi) in first.iter_mut().zip(b.iter()) {
+                *gi += bi;
+            }
+        }
+        e
+    }
+
+    /// Pass (B) of [`Self::fused`]: the cosine bending terms of the flaps in `range` from
+    /// the faces' unit normals, adding s × each term's gradient with respect to the two
+    /// normals, projected and divided by |N|, into `w` (per face).
+    fn cosine_flaps(
+        &self,
+        normals: &[[f64; 4]],
+        mask: Option<&[bool]>,
+        range: std::ops::Range<usize>,
+        w: &mut [[f64; 3]],
+        s: f64,
+    ) -> f64 {
+        let mut e = 0.0;
+        for idx in range {
+            if let Some(m) = mask
+                && !m[idx]
+            {
+                continue;
+            }
+            let fl = &self.flaps[idx];
+            let [tk, tl] = fl.faces.map(|t| t as usize);
+            let (a, b) = (normals[tk], normals[tl]);
+            if a[3] == 0.0 || b[3] == 0.0 {
+                continue;
+            }
+            let (nk, nl) = ([a[0], a[1], a[2]], [b[0], b[1], b[2]]);
+            let c = dot(nk, nl);
+            let r = fl.cos_ref - c;
+            e += fl.weight * r * r;
+            let f = -2.0 * fl.weight * r * s;
+            for d in 0..3 {
+                w[tk][d] += f * a[3] * (nl[d] - c * nk[d]);
+                w[tl][d] += f * b[3] * (nk[d] - c * nl[d]);
+            }
+        }
+        e
+    }
+
     /// Which interior edges are admissible at `x` (§4.4.2): both adjacent faces have an area
     /// of at least `rel` × their reference area, and a finite normal.
     pub fn admissible(&self, x: &[f64], rel: f64) -> Vec<bool> {
-        let ok: Vec<bool> = self
-            .faces
-            .iter()
-            .enumerate()
-            .map(|(t, f)| {
-                let nn = cross(sub(at(x, f[1]), at(x, f[0])), sub(at(x, f[2]), at(x, f[0])));
-                let a = 0.5 * dot(nn, nn).sqrt();
-                a.is_finite() && a >= rel * self.area[t] && a > 0.0
-            })
-            .collect();
-        self.flaps
-            .iter()
-            .map(|fl| ok[fl.faces[0] as usize] && ok[fl.faces[1] as usize])
-            .collect()
+        let mut out = Vec::new();
+        self.update_admissible(x, rel, &mut Vec::new(), &mut out);
+        out
+    }
+
+    /// [`Self::admissible`] into `mask` (resized), with `faces_ok` as a reusable buffer;
+    /// true when `mask` changed.
+    pub(crate) fn update_admissible(
+        &self,
+        x: &[f64],
+        rel: f64,
+        faces_ok: &mut Vec<bool>,
+        mask: &mut Vec<bool>,
+    ) -> bool {
+        faces_ok.clear();
+        faces_ok.extend(self.faces.iter().enumerate().map(|(t, f)| {
+            let nn = cross(sub(at(x, f[1]), at(x, f[0])), sub(at(x, f[2]), at(x, f[0])));
+            let a = 0.5 * dot(nn, nn).sqrt();
+            a.is_finite() && a >= rel * self.area[t] && a > 0.0
+        }));
+        let mut changed = mask.len() != self.flaps.len();
+        mask.resize(self.flaps.len(), false);
+        for (m, fl) in mask.iter_mut().zip(&self.flaps) {
+            let v = faces_ok[fl.faces[0] as usize] && faces_ok[fl.faces[1] as usize];
+            changed |= *m != v;
+            *m = v;
+        }
+        changed
     }
 
     /// Fraction of interior edges folded at `x`: the two adjacent faces' normals make an
@@ -515,5 +736,85 @@ impl Reference {
             }
         }
         e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use noniso_mesh::fixtures;
+    use rand::rngs::SmallRng;
+    use rand::{Rng, SeedableRng};
+
+    /// The fused pass of the V-steps sums the same terms as the separate energies, on a mesh
+    /// large enough to be split into parts (and serially on one thread), with an extra term
+    /// that each part adds for its share of the rows.
+    #[test]
+    fn fused_evaluation_equals_the_separate_terms() {
+        let mesh = fixtures::bumpy_sphere(4, 0.2);
+        let r = Reference::new(&mesh, BendingWeight::Thesis).expect("reference");
+        assert!(r.faces.len() >= 2 * CHUNK);
+        let mut rng = SmallRng::seed_from_u64(3);
+        let x: Vec<f64> = flatten(mesh.vertices())
+            .iter()
+            .map(|v| v * 1.3 + rng.random_range(-0.02..0.02))
+            .collect();
+        let mask: Vec<bool> = (0..r.n_flaps()).map(|e| e % 7 != 0).collect();
+        let m = Material::default();
+        let (alpha, eta) = (20.0, 0.3);
+        let n = r.n_vertices();
+        let sq = |p: usize, parts: usize, g: &mut [f64]| -> f64 {
+            part(3 * n, parts, p)
+                .map(|i| {
+                    g[i] += 2.0 * x[i];
+                    x[i] * x[i]
+                })
+                .sum()
+        };
+        for kind in [Bending::Cosine, Bending::DiscreteShells] {
+            let mut g_ref = vec![0.0; 3 * n];
+            let e_ref = alpha * r.membrane(&m, &x, Some((&mut g_ref, alpha)))
+                + eta * r.bending(kind, &x, Some(&mask), Some((&mut g_ref, eta)))
+                + sq(0, 1, &mut g_ref);
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("pool");
+                let mut g = vec![f64::NAN; 3 * n];
+                let mut scratch = Scratch::default();
+                let e = pool.install(|| {
+                    // Twice, so the second pass reuses dirty buffers.
+                    let mut e = 0.0;
+                    for _ in 0..2 {
+                        e = r.fused(
+                            &m,
+                            kind,
+                            &x,
+                            Some(&mask),
+                            (alpha, eta),
+                            &mut g,
+                            &mut scratch,
+                            sq,
+                        );
+                    }
+                    e
+                });
+                assert_eq!(scratch.grads.len(), threads - 1);
+                assert!(
+                    (e - e_ref).abs() <= 1e-12 * e_ref.abs(),
+                    "{kind:?}: {e} vs {e_ref}"
+                );
+                let scale = g_ref.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let diff = g
+                    .iter()
+                    .zip(&g_ref)
+                    .fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
+                assert!(
+                    diff <= 1e-12 * scale,
+                    "{kind:?}, {threads} threads: {diff} of {scale}"
+                );
+            }
+        }
     }
 }

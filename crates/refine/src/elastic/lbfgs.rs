@@ -67,8 +67,11 @@ pub enum LbfgsStop {
 pub struct LbfgsReport {
     /// Accepted steps.
     pub iterations: usize,
-    /// Objective evaluations (with gradient).
+    /// Objective evaluations (with gradient), all of them.
     pub evaluations: usize,
+    /// Of those, the re-evaluations after an accepted step changed the objective
+    /// ([`Objective::accepted`]).
+    pub refreshes: usize,
     /// f at the start.
     pub f0: f64,
     /// f at the end.
@@ -83,8 +86,21 @@ pub struct LbfgsReport {
     pub total_s: f64,
 }
 
+/// aᵀb with eight independent partial sums (a single running sum is one dependent add per
+/// element, the latency bound that made the two-loop recursion cost half an evaluation).
 fn dotp(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 struct Counted<'a, O: Objective> {
@@ -196,6 +212,8 @@ pub fn minimize_from<O: Objective>(
     let mut iterations = 0;
     let mut stop = LbfgsStop::Iterations;
     let mut alpha_buf = vec![0.0; o.memory.max(1)];
+    let mut refreshes = 0;
+    let mut spare: Option<(Vec<f64>, Vec<f64>)> = None;
     while iterations < o.max_iterations {
         let gn = dotp(&g, &g).sqrt();
         if gn <= o.grad_tol || !f.is_finite() {
@@ -254,26 +272,36 @@ pub fn minimize_from<O: Objective>(
             rho.clear();
             continue;
         };
-        // s = xt − x, y = gt − g.
-        let s: Vec<f64> = xt.iter().zip(x.iter()).map(|(a, b)| a - b).collect();
-        let y: Vec<f64> = gt.iter().zip(&g).map(|(a, b)| a - b).collect();
+        // s = xt − x, y = gt − g, in spare buffers (those of the last pair dropped or
+        // rejected), so that a full memory allocates nothing.
+        let (mut s, mut y) = spare.take().unwrap_or_else(|| (vec![0.0; n], vec![0.0; n]));
+        s.resize(n, 0.0);
+        y.resize(n, 0.0);
+        for (si, (a, b)) in s.iter_mut().zip(xt.iter().zip(x.iter())) {
+            *si = a - b;
+        }
+        for (yi, (a, b)) in y.iter_mut().zip(gt.iter().zip(&g)) {
+            *yi = a - b;
+        }
         let sy = dotp(&s, &y);
         x.copy_from_slice(&xt);
         g.copy_from_slice(&gt);
         f = ft;
         iterations += 1;
         if sy > 1e-16 * dotp(&y, &y).max(f64::MIN_POSITIVE) {
-            if s_hist.len() >= o.memory {
-                s_hist.remove(0);
-                y_hist.remove(0);
+            if s_hist.len() >= o.memory.max(1) {
                 rho.remove(0);
+                spare = Some((s_hist.remove(0), y_hist.remove(0)));
             }
             rho.push(1.0 / sy);
             s_hist.push(s);
             y_hist.push(y);
+        } else {
+            spare = Some((s, y));
         }
         if c.obj.accepted(x) {
             f = c.eval(x, &mut g);
+            refreshes += 1;
         }
     }
     let grad_norm = dotp(&g, &g).sqrt();
@@ -283,6 +311,7 @@ pub fn minimize_from<O: Objective>(
     LbfgsReport {
         iterations,
         evaluations: c.evals,
+        refreshes,
         f0,
         f,
         grad_norm,

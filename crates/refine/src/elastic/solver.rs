@@ -11,7 +11,7 @@ use faer::Mat;
 use noniso_mesh::{PreciseMap, TriMesh};
 use noniso_project::{EmbeddedMesh, ProjectionTarget};
 
-use super::energy::{Reference, flatten, unflatten};
+use super::energy::{Reference, Scratch, flatten, part, unflatten};
 use super::lbfgs::{LbfgsMemory, LbfgsReport, Objective, minimize, minimize_from};
 use super::options::{ElasticOptions, Model};
 use crate::error::{RefineError, Result};
@@ -99,6 +99,8 @@ pub struct ElasticInfo {
     pub time_eval_s: f64,
     /// Objective evaluations in all V-steps.
     pub evaluations: usize,
+    /// Of those, re-evaluations after the admissible edge set changed at an accepted step.
+    pub refreshes: usize,
     /// Seconds of the whole alternation.
     pub time_total_s: f64,
 }
@@ -160,52 +162,62 @@ struct VObjective<'a> {
     fit: &'a [f64],
     rev: Option<RevTerm<'a>>,
     mask: Vec<bool>,
+    scratch: Scratch,
 }
 
 impl Objective for VObjective<'_> {
     fn eval(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
-        g.iter_mut().for_each(|v| *v = 0.0);
-        let mut e = self.alpha * self.r.membrane(&self.o.material, x, Some((g, self.alpha)));
-        if self.o.eta > 0.0 {
-            e += self.o.eta
-                * self
-                    .r
-                    .bending(self.o.bending, x, Some(&self.mask), Some((g, self.o.eta)));
-        }
-        let a = self.r.mass();
-        for i in 0..a.len() {
-            for d in 0..3 {
-                let r = x[3 * i + d] - self.fit[3 * i + d];
-                e += self.beta * a[i] * r * r;
-                g[3 * i + d] += 2.0 * self.beta * a[i] * r;
-            }
-        }
-        if let Some(rv) = &self.rev {
-            let faces = self.r.faces();
-            for (j, sp) in rv.map.points.iter().enumerate() {
-                let f = faces[sp.face as usize];
+        let (beta, fit, rev) = (self.beta, self.fit, self.rev.as_ref());
+        let (a, faces) = (self.r.mass(), self.r.faces());
+        // β ‖V − fit‖²_A and γ ‖P_rev V − y‖²_B, each part taking its share of the rows.
+        let penalties = |p: usize, parts: usize, g: &mut [f64]| -> f64 {
+            let mut e = 0.0;
+            for i in part(a.len(), parts, p) {
                 for d in 0..3 {
-                    let px: f64 = (0..3).map(|k| sp.bary[k] * x[3 * f[k] as usize + d]).sum();
-                    let r = px - rv.target[3 * j + d];
-                    e += rv.gamma * rv.mass[j] * r * r;
-                    let s = 2.0 * rv.gamma * rv.mass[j] * r;
-                    for k in 0..3 {
-                        g[3 * f[k] as usize + d] += s * sp.bary[k];
+                    let r = x[3 * i + d] - fit[3 * i + d];
+                    e += beta * a[i] * r * r;
+                    g[3 * i + d] += 2.0 * beta * a[i] * r;
+                }
+            }
+            if let Some(rv) = rev {
+                for j in part(rv.map.points.len(), parts, p) {
+                    let sp = &rv.map.points[j];
+                    let f = faces[sp.face as usize];
+                    for d in 0..3 {
+                        let px: f64 = (0..3).map(|k| sp.bary[k] * x[3 * f[k] as usize + d]).sum();
+                        let r = px - rv.target[3 * j + d];
+                        e += rv.gamma * rv.mass[j] * r * r;
+                        let s = 2.0 * rv.gamma * rv.mass[j] * r;
+                        for k in 0..3 {
+                            g[3 * f[k] as usize + d] += s * sp.bary[k];
+                        }
                     }
                 }
             }
-        }
-        e
+            e
+        };
+        self.r.fused(
+            &self.o.material,
+            self.o.bending,
+            x,
+            Some(&self.mask),
+            (self.alpha, self.o.eta),
+            g,
+            &mut self.scratch,
+            penalties,
+        )
     }
 
     fn accepted(&mut self, x: &[f64]) -> bool {
         if self.o.eta == 0.0 {
             return false;
         }
-        let m = self.r.admissible(x, self.o.degenerate);
-        let changed = m != self.mask;
-        self.mask = m;
-        changed
+        self.r.update_admissible(
+            x,
+            self.o.degenerate,
+            &mut self.scratch.faces_ok,
+            &mut self.mask,
+        )
     }
 }
 
@@ -252,10 +264,13 @@ impl PTarget {
         }
         let n = v_def.len() / 3;
         let block = Mat::<f64>::from_fn(n, 3, |r, c| v_def[3 * r + c]);
-        self.target.set_columns(3, block.as_ref())?;
         if w != self.weights {
-            self.target.set_block_weights(&[(3, w.0), (3, w.1)])?;
+            // During the β ramp both change every outer iteration: one refit for the two.
+            self.target
+                .set_weights_and_columns(&[(3, w.0), (3, w.1)], 3, block.as_ref())?;
             self.weights = w;
+        } else {
+            self.target.set_columns(3, block.as_ref())?;
         }
         Ok(())
     }
@@ -449,6 +464,7 @@ impl<'a> ElasticSolver<'a> {
             .map(|v| self.r2.admissible(v, o.degenerate))
             .unwrap_or_default();
         let mut info = ElasticInfo::default();
+        let (mut scratch1, mut scratch2) = (Scratch::default(), Scratch::default());
         let (mut mem12, mut mem21) = (LbfgsMemory::default(), LbfgsMemory::default());
         let count = |m: &[bool]| {
             if m.is_empty() {
@@ -485,15 +501,18 @@ impl<'a> ElasticSolver<'a> {
                     gamma,
                 }),
                 mask: std::mem::take(&mut mask1),
+                scratch: std::mem::take(&mut scratch1),
             };
             if !o.warm_memory {
                 mem12 = LbfgsMemory::default();
             }
             let rep12 = minimize_from(&mut obj, &mut v12, &o.lbfgs, &mut mem12);
             mask1 = obj.mask;
+            scratch1 = obj.scratch;
             info.time_v_s += t.elapsed().as_secs_f64();
             info.time_eval_s += rep12.eval_s;
             info.evaluations += rep12.evaluations;
+            info.refreshes += rep12.refreshes;
             let mut rep21: Option<LbfgsReport> = None;
             if let (Some(v21m), Some(t21m)) = (v21.as_mut(), t21.as_mut()) {
                 // P21.
@@ -517,15 +536,18 @@ impl<'a> ElasticSolver<'a> {
                         gamma,
                     }),
                     mask: std::mem::take(&mut mask2),
+                    scratch: std::mem::take(&mut scratch2),
                 };
                 if !o.warm_memory {
                     mem21 = LbfgsMemory::default();
                 }
                 let r = minimize_from(&mut obj, v21m, &o.lbfgs, &mut mem21);
                 mask2 = obj.mask;
+                scratch2 = obj.scratch;
                 info.time_v_s += t.elapsed().as_secs_f64();
                 info.time_eval_s += r.eval_s;
                 info.evaluations += r.evaluations;
+                info.refreshes += r.refreshes;
                 rep21 = Some(r);
                 p21 = Some(p);
             }
@@ -640,6 +662,7 @@ pub fn relax(
         fit: &zeros,
         rev: None,
         mask: r.admissible(x, o.degenerate),
+        scratch: Scratch::default(),
     };
     minimize(&mut obj, x, &o.lbfgs)
 }
