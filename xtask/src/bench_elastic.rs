@@ -1,5 +1,5 @@
 //! `cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm]
-//! [--eta η] [--injective] [--warm-memory | --fresh-memory] [--line-evals N] [--tol T]`: the elastic correspondence (thesis ch. 4) on the first test pair
+//! [--eta η] [--injective] [--warm-memory | --fresh-memory] [--line-evals N] [--tol T] [--history FILE.tsv] [--degenerate R]`: the elastic correspondence (thesis ch. 4) on the first test pair
 //! of FAUST 5k and of TOSCA non-iso 5k, K = 300 outer iterations by default, with the time split
 //! between P-steps (projections in R^6), energy/gradient evaluations and the rest of the
 //! V-steps (L-BFGS two-loop recursion, line-search vector work, edge masks), and the maps
@@ -20,7 +20,7 @@ use noniso_refine::elastic::{
     ElasticOptions, ElasticResult, ElasticStart, Model, elastic_with_progress,
 };
 
-const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective] [--warm-memory | --fresh-memory] [--line-evals N] [--tol T (0: all K outer iterations)] | --argmin";
+const USAGE: &str = "usage: cargo xtask bench elastic [--dataset faust|tosca|both] [--iterations K] [--start zoomout|rhm] [--eta η] [--injective] [--warm-memory | --fresh-memory] [--line-evals N] [--tol T (0: all K outer iterations)] [--history FILE.tsv] [--degenerate R] | --argmin";
 
 fn s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
@@ -52,6 +52,7 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
     let mut sets = vec![Dataset::Faust5k, Dataset::ToscaNoniso5k];
     let mut opts = ElasticOptions::default();
     let mut start_rhm = false;
+    let mut history: Option<std::path::PathBuf> = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -74,6 +75,10 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
             "--line-evals" => {
                 opts.lbfgs.max_line_evals = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?
             }
+            "--degenerate" => {
+                opts.degenerate = it.next().and_then(|v| v.parse().ok()).ok_or(USAGE)?
+            }
+            "--history" => history = Some(it.next().ok_or(USAGE)?.into()),
             "--start" => {
                 start_rhm = match it.next().map(String::as_str) {
                     Some("rhm") => true,
@@ -165,6 +170,30 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
         .map_err(s)?;
         let t_el = t.elapsed().as_secs_f64();
         let i = &r.info;
+        if let Some(h) = &history {
+            // One row per outer iteration and direction; the file of the last dataset run.
+            let mut tsv = String::from(
+                "iteration\tbeta\tenergy\tseconds\tdirection\tinner_iterations\tevaluations\trefreshes\tfailed_line_searches\tgrad_norm\n",
+            );
+            for h in &i.history {
+                for (name, d) in [("forward", &h.forward), ("reverse", &h.reverse)] {
+                    let _ = writeln!(
+                        tsv,
+                        "{}\t{}\t{:.9e}\t{:.4}\t{name}\t{}\t{}\t{}\t{}\t{:.3e}",
+                        h.iteration,
+                        h.beta,
+                        h.energy,
+                        h.seconds,
+                        d.inner_iterations,
+                        d.evaluations,
+                        d.refreshes,
+                        d.failed_line_searches,
+                        d.grad_norm
+                    );
+                }
+            }
+            std::fs::write(h, tsv).map_err(|e| format!("{}: {e}", h.display()))?;
+        }
         let e0 = b
             .evaluate_with(&PointwiseMap::Precise(start.p12.clone()), Some(&map21))
             .map_err(s)?;

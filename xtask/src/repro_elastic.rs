@@ -12,10 +12,12 @@
 //!   17 landmarks, not available), RHM from it, elastic from RHM; cumulative curves of the
 //!   geodesic error, the conformal distortion and the area distortion.
 //!
-//! Finished pairs are kept in `target/repro-elastic/<dataset>-<K>[-<start weights>][-warm].jsonl`,
-//! so an interrupted run resumes (FAUST's key names the automatic start's weights, so a change
-//! of the default starts a new log; `-warm` marks runs whose V-steps carry their L-BFGS pairs
-//! over, `ElasticOptions::warm_memory`, which the two flags override).
+//! Finished pairs are kept in
+//! `target/repro-elastic/<dataset>-<K>[-<start weights>][-warm]-deg<threshold>.jsonl`, so an
+//! interrupted run resumes (FAUST's key names the automatic start's weights, so a change of the
+//! default starts a new log; `-warm` marks runs whose V-steps carry their L-BFGS pairs over,
+//! `ElasticOptions::warm_memory`, which the two flags override; `-deg` names
+//! `ElasticOptions::degenerate`).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -330,11 +332,15 @@ fn start_weights() -> (f64, usize) {
 
 fn cache_key(ds: Dataset, k: usize, warm: bool) -> String {
     let memory = if warm { "-warm" } else { "" };
+    let deg = noniso_refine::elastic::ElasticOptions::default().degenerate;
     if ds == Dataset::Faust5k {
         let (o, st) = start_weights();
-        format!("{}-{k}-orient{o}-stride{st}{memory}", ds.dir_name())
+        format!(
+            "{}-{k}-orient{o}-stride{st}{memory}-deg{deg:e}",
+            ds.dir_name()
+        )
     } else {
-        format!("{}-{k}{memory}", ds.dir_name())
+        format!("{}-{k}{memory}-deg{deg:e}", ds.dir_name())
     }
 }
 
@@ -345,8 +351,9 @@ fn method(ds: Dataset, k: usize, warm: bool) -> String {
     } else {
         "each V-step's L-BFGS (memory 10) starts afresh"
     };
+    let deg = noniso_refine::elastic::ElasticOptions::default().degenerate;
     let mut m = format!(
-        "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, {memory}; RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes, summed over the pairs of a set as in Table 4.1 and averaged; H from a robust least-squares fit of the shape operator to the normal variation over each vertex's 2-ring (after [KSNS07], which the thesis uses; fixed ring instead of its adaptive neighbourhood), and in the `_cotan` column from the cotangent formula, which the tables before 2026-12-24 used. Seconds per pair of the stages, both directions. "
+        "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, {memory}, faces below {deg:e} of their reference area out of the bending sum (the default since 2026-12-25, was 1e-6); RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes, summed over the pairs of a set as in Table 4.1 and averaged; H from a robust least-squares fit of the shape operator to the normal variation over each vertex's 2-ring (after [KSNS07], which the thesis uses; fixed ring instead of its adaptive neighbourhood), and in the `_cotan` column from the cotangent formula, which the tables before 2026-12-24 used. Seconds per pair of the stages, both directions. "
     );
     if ds == Dataset::ToscaNoniso5k {
         m.push_str("SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published WKSini_direct maps in both directions; elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n");

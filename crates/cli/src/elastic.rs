@@ -61,6 +61,10 @@ pub struct Args {
     /// pairs (the default carries them over: a lower energy in the same outer iterations).
     #[arg(long)]
     pub fresh_memory: bool,
+    /// A deformed face below this fraction of its reference area is degenerate and its edges
+    /// leave the bending sum (default 1e-3; docs/architecture.md, Elastic, "Sliver faces").
+    #[arg(long, default_value_t = 1e-3)]
+    pub degenerate: f64,
     /// Map files are 1-based.
     #[arg(long)]
     pub one_based: bool,
@@ -130,6 +134,14 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         b => return Err(format!("--bending-weight {b:?}: expected thesis or goast").into()),
     };
     opts.warm_memory = !a.fresh_memory;
+    if !(0.0..1.0).contains(&a.degenerate) {
+        return Err(format!(
+            "--degenerate {}: expected a fraction of the reference area in [0, 1) (default 1e-3)",
+            a.degenerate
+        )
+        .into());
+    }
+    opts.degenerate = a.degenerate;
     let bij = opts.model == Model::Bijective;
     if bij && (a.reverse.is_none() || a.reverse_out.is_none()) {
         return Err("the bijective model needs --reverse INIT21 and --reverse-out MAP21 (or use --injective)".into());
@@ -207,6 +219,7 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         "parameters": {
             "alpha": opts.alpha,
             "eta": opts.eta,
+            "degenerate": opts.degenerate,
             "gamma": if bij { Some(opts.gamma) } else { None },
             "beta_first": opts.beta.beta(1),
             "beta_last": opts.beta.beta(i.iterations.max(1)),

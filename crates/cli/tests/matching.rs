@@ -472,6 +472,7 @@ fn elastic_improves_a_perturbed_map_and_refuses_mismatched_inputs() {
     assert!(h[0]["reverse"]["membrane"].as_f64().unwrap() > 0.0);
     assert!(v["timings"]["total_s"].as_f64().unwrap() > 0.0);
     assert_eq!(v["parameters"]["alpha"].as_f64(), Some(20.0));
+    assert_eq!(v["parameters"]["degenerate"].as_f64(), Some(1e-3));
     let (before, after) = (
         geodesic_mean(&s, &t, &p12, &g, &[]),
         geodesic_mean(&s, &t, &o, &g, &[]),
@@ -519,6 +520,31 @@ fn elastic_improves_a_perturbed_map_and_refuses_mismatched_inputs() {
         .unwrap();
     let msg = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && msg.contains("rows"), "{msg}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("keep")).unwrap(),
+        "old contents"
+    );
+    // A degenerate threshold that is no fraction of an area is refused, naming the flag.
+    let out = bin()
+        .arg("elastic")
+        .arg(&s)
+        .arg(&t)
+        .arg("--map")
+        .arg(&p12)
+        .arg("--reverse")
+        .arg(&p21)
+        .arg("--degenerate=nan")
+        .arg("-o")
+        .arg(d.join("keep"))
+        .arg("--reverse-out")
+        .arg(d.join("x21"))
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(2) && msg.contains("--degenerate"),
+        "{msg}"
+    );
     assert_eq!(
         std::fs::read_to_string(d.join("keep")).unwrap(),
         "old contents"

@@ -141,6 +141,46 @@ fn bending_gradients_match_finite_differences() {
     assert!((et / eg - 3.0).abs() < 1e-12);
 }
 
+/// A sliver (a face squashed to 5e-4 of its reference area, between the old threshold 1e-6 and
+/// the default 1e-3) leaves the bending sum by default; a face at 5e-3 stays in it.
+#[test]
+fn a_sliver_leaves_the_bending_sum_at_the_default_threshold() {
+    let mesh = fixtures::icosphere(2);
+    let r = Reference::new(&mesh, BendingWeight::Thesis).unwrap();
+    let v = mesh.vertices().to_vec();
+    let [a, b, c] = mesh.faces()[0].map(|i| i as usize);
+    let foot: [f64; 3] = std::array::from_fn(|d| 0.5 * (v[a][d] + v[b][d]));
+    let squash = |s: f64| {
+        let mut w = v.clone();
+        w[c] = std::array::from_fn(|d| foot[d] + s * (v[c][d] - foot[d]));
+        flatten(&w)
+    };
+    let x = squash(5e-4);
+    let o = ElasticOptions::default();
+    assert_eq!(o.degenerate, 1e-3);
+    let masked = |rel: f64| r.admissible(&x, rel).iter().filter(|m| !**m).count();
+    let deg_c = mesh
+        .faces()
+        .iter()
+        .filter(|f| f.contains(&(c as u32)))
+        .count();
+    // The sliver's three edges at least; at most the edges of the faces around c.
+    let m = masked(o.degenerate);
+    assert!(
+        (3..=3 * deg_c).contains(&m),
+        "{m} masked, {deg_c} faces at c"
+    );
+    assert_eq!(masked(1e-6), 0);
+    assert_eq!(
+        r.admissible(&squash(5e-3), o.degenerate),
+        vec![true; r.n_flaps()]
+    );
+    assert_eq!(
+        r.admissible(&flatten(mesh.vertices()), o.degenerate),
+        vec![true; r.n_flaps()]
+    );
+}
+
 /// The cosine energy of a flap against its dihedral angle: a rotation of one face about the
 /// shared edge through a full turn is periodic in cos θ, while θ jumps by 2π (fig4.5 top).
 #[test]

@@ -603,9 +603,11 @@ impl Reference {
     ) -> bool {
         faces_ok.clear();
         faces_ok.extend(self.faces.iter().enumerate().map(|(t, f)| {
+            // |N|² against (2 rel â)²: the area test without a square root per face.
             let nn = cross(sub(at(x, f[1]), at(x, f[0])), sub(at(x, f[2]), at(x, f[0])));
-            let a = 0.5 * dot(nn, nn).sqrt();
-            a.is_finite() && a >= rel * self.area[t] && a > 0.0
+            let n2 = dot(nn, nn);
+            let min = 2.0 * rel * self.area[t];
+            n2.is_finite() && n2 >= min * min && n2 > 0.0
         }));
         let mut changed = mask.len() != self.flaps.len();
         mask.resize(self.flaps.len(), false);

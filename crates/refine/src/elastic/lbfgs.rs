@@ -72,6 +72,9 @@ pub struct LbfgsReport {
     /// Of those, the re-evaluations after an accepted step changed the objective
     /// ([`Objective::accepted`]).
     pub refreshes: usize,
+    /// Line searches that found no lower f (each followed by a steepest-descent retry, or the
+    /// stop [`LbfgsStop::LineSearch`] when the failed one already was steepest descent).
+    pub failed_line_searches: usize,
     /// f at the start.
     pub f0: f64,
     /// f at the end.
@@ -213,6 +216,7 @@ pub fn minimize_from<O: Objective>(
     let mut stop = LbfgsStop::Iterations;
     let mut alpha_buf = vec![0.0; o.memory.max(1)];
     let mut refreshes = 0;
+    let mut failed_line_searches = 0;
     let mut spare: Option<(Vec<f64>, Vec<f64>)> = None;
     while iterations < o.max_iterations {
         let gn = dotp(&g, &g).sqrt();
@@ -262,6 +266,7 @@ pub fn minimize_from<O: Objective>(
         }
         let found = line_search(&mut c, x, f, &d, dphi0, o, &mut xt, &mut gt);
         let Some(ft) = found else {
+            failed_line_searches += 1;
             if s_hist.is_empty() {
                 stop = LbfgsStop::LineSearch;
                 break;
@@ -312,6 +317,7 @@ pub fn minimize_from<O: Objective>(
         iterations,
         evaluations: c.evals,
         refreshes,
+        failed_line_searches,
         f0,
         f,
         grad_norm,

@@ -87,7 +87,16 @@ pub struct ElasticOptions {
     /// d̂_e as printed ((â + â′)/3, default) or GOAST's (â + â′).
     pub bending_weight: BendingWeight,
     /// A deformed face with area below this × its reference area is degenerate, and its
-    /// edges leave the bending sum (§4.4.2, threshold ours). Default 1e-6.
+    /// edges leave the bending sum (§4.4.2, threshold ours). Default 1e-3. A sliver that stays
+    /// in the sum makes the V-step stiff (its normals' derivatives grow as 1/area): on the
+    /// TOSCA bench pair a face at 5.4e-6 of its reference area carried 2.2e4 of the 2.7e4 of
+    /// ‖∇F‖ and froze its V-steps at 6.3 evaluations per L-BFGS iteration with the former
+    /// 1e-6. With 1e-3 that pair takes 2.2× fewer evaluations to a 3 % lower energy, and the
+    /// FAUST bench pair's error is unchanged; 1e-2 (= √ε of [`Material::log_eps`], where the
+    /// membrane's −log det is already linear) saves more on TOSCA but raised the FAUST error
+    /// (docs/architecture.md, Elastic, "Sliver faces").
+    ///
+    /// [`Material::log_eps`]: super::Material::log_eps
     pub degenerate: f64,
     /// The V-steps' L-BFGS (50 iterations, ‖∇F‖ ≤ 1e-8 as §4.4.2's BFGS).
     pub lbfgs: LbfgsOptions,
@@ -121,7 +130,7 @@ impl Default for ElasticOptions {
             material: Material::default(),
             bending: Bending::Cosine,
             bending_weight: BendingWeight::Thesis,
-            degenerate: 1e-6,
+            degenerate: 1e-3,
             lbfgs: LbfgsOptions::default(),
             warm_memory: true,
             project: ProjectOptions::default(),

@@ -59,6 +59,10 @@ pub struct DirectionTerms {
     pub inner_iterations: usize,
     /// Objective evaluations of the V-step.
     pub evaluations: usize,
+    /// Of those, re-evaluations after the admissible edge set changed.
+    pub refreshes: usize,
+    /// Line searches of the V-step that found no lower F ([`LbfgsReport::failed_line_searches`]).
+    pub failed_line_searches: usize,
     /// ‖∇F‖ at the end of the V-step.
     pub grad_norm: f64,
 }
@@ -573,6 +577,8 @@ impl<'a> ElasticSolver<'a> {
                     folded: r.folded_fraction(v),
                     inner_iterations: rep.iterations,
                     evaluations: rep.evaluations,
+                    refreshes: rep.refreshes,
+                    failed_line_searches: rep.failed_line_searches,
                     grad_norm: rep.grad_norm,
                 }
             };
