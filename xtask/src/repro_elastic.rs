@@ -1,7 +1,10 @@
 //! `cargo xtask repro elastic [--dataset tosca|faust|both] [--pairs N] [--faust-pairs N]
-//! [--jobs J] [--iterations K] [--warm-memory | --fresh-memory]`: the elastic correspondence (thesis ch. 4) on benchmark test
-//! pairs, written to `docs/repro/40_elastic.md` (TOSCA) and `docs/repro/40b_elastic_faust.md`
-//! (FAUST), each dataset rewriting only its own section:
+//! [--jobs J] [--iterations K] [--warm-memory | --fresh-memory] [--tosca-start wksini|bcicp]`:
+//! the elastic correspondence (thesis ch. 4) on benchmark test pairs, written to
+//! `docs/repro/40_elastic.md` (TOSCA), `docs/repro/40c_elastic_tosca_bcicp.md` (TOSCA with
+//! `--tosca-start bcicp`: every method started from the published BCICP maps, one good start
+//! for all as Table 4.1's HOT) and `docs/repro/40b_elastic_faust.md` (FAUST), each rewriting
+//! only its own section:
 //! - table4.1 analogue (SHREC'07 is not in the shared data): TOSCA non-iso 5k, per class pair
 //!   set, the mean-curvature error summed over the pairs (as Table 4.1) and the mean geodesic
 //!   error and median conformal distortion, for the published WKSini_direct start, ZoomOut and
@@ -46,6 +49,42 @@ const TOSCA_ROWS: [&str; 6] = [
     "WKSini → rhm,elastic",
     "WKSini_direct_BCICP (published)",
 ];
+
+/// The rows of the TOSCA table started from the published BCICP maps (`--tosca-start bcicp`):
+/// every method refines the same, mostly right start, as Table 4.1 starts every method from HOT.
+const TOSCA_BCICP_ROWS: [&str; 5] = [
+    "WKSini_direct_BCICP (published)",
+    "BCICP → zoomout",
+    "BCICP → zoomout,dnd",
+    "BCICP → rhm",
+    "BCICP → rhm,elastic",
+];
+
+/// Which published TOSCA maps the refinements start from.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum ToscaStart {
+    /// WKSini_direct, the published initialization (the default).
+    Wksini,
+    /// WKSini_direct_BCICP, the published BCICP refinement of it.
+    Bcicp,
+}
+
+impl ToscaStart {
+    /// The published method name and the row prefix.
+    fn names(self) -> (&'static str, &'static str) {
+        match self {
+            ToscaStart::Wksini => ("WKSini_direct", "WKSini"),
+            ToscaStart::Bcicp => ("WKSini_direct_BCICP", "BCICP"),
+        }
+    }
+
+    fn rows(self) -> &'static [&'static str] {
+        match self {
+            ToscaStart::Wksini => &TOSCA_ROWS,
+            ToscaStart::Bcicp => &TOSCA_BCICP_ROWS,
+        }
+    }
+}
 
 const FAUST_ROWS: [&str; 3] = [
     "automatic → zoomout",
@@ -108,6 +147,7 @@ fn one_pair(
     b: &str,
     k: usize,
     warm: bool,
+    start: ToscaStart,
 ) -> R<Value> {
     let bp = BenchmarkPair::load(root, ds, a, b, 100).map_err(s)?;
     let p = &bp.problem;
@@ -126,9 +166,10 @@ fn one_pair(
     if ds == Dataset::ToscaNoniso5k {
         eta = 0.1;
         opts.elastic = opts.elastic.clone().with_eta(eta);
-        let w12 = bp.published_map("WKSini_direct").map_err(s)?;
-        let w21 = bp.published_reverse_map("WKSini_direct").map_err(s)?;
-        put("WKSini_direct (published)", &w12, &w21, 0.0)?;
+        let (published, pre) = start.names();
+        let w12 = bp.published_map(published).map_err(s)?;
+        let w21 = bp.published_reverse_map(published).map_err(s)?;
+        put(&format!("{published} (published)"), &w12, &w21, 0.0)?;
         let init = Init::Pointwise {
             map12: w12,
             map21: Some(w21),
@@ -144,13 +185,13 @@ fn one_pair(
                 })
         };
         put(
-            "WKSini → zoomout",
+            &format!("{pre} → zoomout"),
             &r.stage_maps[0],
             &r.stage_maps21[0],
             t(0),
         )?;
         put(
-            "WKSini → zoomout,dnd",
+            &format!("{pre} → zoomout,dnd"),
             &r.stage_maps[1],
             &r.stage_maps21[1],
             t(1),
@@ -158,20 +199,22 @@ fn one_pair(
         let re = Stage::parse_chain("rhm,elastic").map_err(s)?;
         let r = run(p, &init, &re, &opts, &mut |_| {}).map_err(s)?;
         put(
-            "WKSini → rhm",
+            &format!("{pre} → rhm"),
             &r.stage_maps[0],
             &r.stage_maps21[0],
             stage_seconds(&r, 0),
         )?;
         put(
-            "WKSini → rhm,elastic",
+            &format!("{pre} → rhm,elastic"),
             &r.stage_maps[1],
             &r.stage_maps21[1],
             stage_seconds(&r, 0) + stage_seconds(&r, 1),
         )?;
-        let c12 = bp.published_map("WKSini_direct_BCICP").map_err(s)?;
-        let c21 = bp.published_reverse_map("WKSini_direct_BCICP").map_err(s)?;
-        put("WKSini_direct_BCICP (published)", &c12, &c21, 0.0)?;
+        if start == ToscaStart::Wksini {
+            let c12 = bp.published_map("WKSini_direct_BCICP").map_err(s)?;
+            let c21 = bp.published_reverse_map("WKSini_direct_BCICP").map_err(s)?;
+            put("WKSini_direct_BCICP (published)", &c12, &c21, 0.0)?;
+        }
     } else {
         let intra = subject(a).is_some() && subject(a) == subject(b);
         if intra {
@@ -330,7 +373,7 @@ fn start_weights() -> (f64, usize) {
     (e.orient_mu, e.descr_comm_stride)
 }
 
-fn cache_key(ds: Dataset, k: usize, warm: bool) -> String {
+fn cache_key(ds: Dataset, k: usize, warm: bool, start: ToscaStart) -> String {
     let memory = if warm { "-warm" } else { "" };
     let deg = noniso_refine::elastic::ElasticOptions::default().degenerate;
     if ds == Dataset::Faust5k {
@@ -340,12 +383,17 @@ fn cache_key(ds: Dataset, k: usize, warm: bool) -> String {
             ds.dir_name()
         )
     } else {
-        format!("{}-{k}{memory}-deg{deg:e}", ds.dir_name())
+        let from = if start == ToscaStart::Bcicp {
+            "-bcicp"
+        } else {
+            ""
+        };
+        format!("{}-{k}{memory}-deg{deg:e}{from}", ds.dir_name())
     }
 }
 
 /// What a section's rows are: the settings shared by both datasets and those of `ds`.
-fn method(ds: Dataset, k: usize, warm: bool) -> String {
+fn method(ds: Dataset, k: usize, warm: bool, start: ToscaStart) -> String {
     let memory = if warm {
         "each V-step's L-BFGS (memory 10) starts from the curvature pairs of the previous V-step of its direction"
     } else {
@@ -355,7 +403,9 @@ fn method(ds: Dataset, k: usize, warm: bool) -> String {
     let mut m = format!(
         "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, {memory}, faces below {deg:e} of their reference area out of the bending sum (the default since 2026-12-25, was 1e-6); RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes, summed over the pairs of a set as in Table 4.1 and averaged; H from a robust least-squares fit of the shape operator to the normal variation over each vertex's 2-ring (after [KSNS07], which the thesis uses; fixed ring instead of its adaptive neighbourhood), and in the `_cotan` column from the cotangent formula, which the tables before 2026-12-24 used. Seconds per pair of the stages, both directions. "
     );
-    if ds == Dataset::ToscaNoniso5k {
+    if ds == Dataset::ToscaNoniso5k && start == ToscaStart::Bcicp {
+        m.push_str("SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published WKSini_direct_BCICP maps in both directions, so that every method refines the same mostly right start, as Table 4.1 starts every method from HOT (not available here); elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n");
+    } else if ds == Dataset::ToscaNoniso5k {
         m.push_str("SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published WKSini_direct maps in both directions; elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n");
     } else {
         let (o, st) = start_weights();
@@ -374,6 +424,7 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     let mut jobs = 2usize;
     let mut k = 300usize;
     let mut warm = noniso_refine::elastic::ElasticOptions::default().warm_memory;
+    let mut start = ToscaStart::Wksini;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut num = |flag: &str| -> R<usize> {
@@ -389,6 +440,13 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             "--iterations" => k = num("--iterations")?.max(1),
             "--warm-memory" => warm = true,
             "--fresh-memory" => warm = false,
+            "--tosca-start" => {
+                start = match it.next().copied() {
+                    Some("wksini") => ToscaStart::Wksini,
+                    Some("bcicp") => ToscaStart::Bcicp,
+                    _ => return Err("--tosca-start wksini|bcicp".into()),
+                }
+            }
             _ => return Err(format!("unknown argument {a:?}")),
         }
     }
@@ -408,12 +466,14 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     for (ds, n) in sets {
         let t_ds = Instant::now();
         let mut md = String::new();
-        md.push_str(if ds == Dataset::ToscaNoniso5k {
+        md.push_str(if ds == Dataset::ToscaNoniso5k && start == ToscaStart::Bcicp {
+            "## elastic: elastic correspondence on TOSCA non-iso from the BCICP maps (thesis Table 4.1 analogue, one start for all)\n\n"
+        } else if ds == Dataset::ToscaNoniso5k {
             "## elastic: elastic correspondence on TOSCA non-iso (thesis Table 4.1 analogue)\n\n"
         } else {
             "## elastic: elastic correspondence on FAUST (thesis fig4.9)\n\n"
         });
-        md += &method(ds, k, warm);
+        md += &method(ds, k, warm, start);
         let paths = DatasetPaths::new(&root, ds);
         let list = read_test_pairs(paths.test_pairs()).map_err(s)?;
         let all = list.len();
@@ -431,11 +491,11 @@ pub fn run_repro(args: &[&str]) -> R<()> {
         };
         let done: BTreeMap<String, Value> = run_pairs_resumable(
             "repro-elastic",
-            &cache_key(ds, k, warm),
+            &cache_key(ds, k, warm, start),
             &format!("repro elastic {}", ds.dir_name()),
             &pairs,
             jobs,
-            &|a, b| one_pair(&root, ds, a, b, k, warm),
+            &|a, b| one_pair(&root, ds, a, b, k, warm, start),
         )?;
         let _ = writeln!(
             md,
@@ -459,11 +519,15 @@ pub fn run_repro(args: &[&str]) -> R<()> {
                     .push(v);
             }
             for (g, vals) in &groups {
-                md += &table(g, vals, &TOSCA_ROWS);
+                md += &table(g, vals, start.rows());
                 md.push('\n');
             }
             let all: Vec<&Value> = done.values().collect();
-            md += &curves("elastic_tosca", "tosca_noniso_5k", &all, &TOSCA_ROWS)?;
+            let (fig, title) = match start {
+                ToscaStart::Wksini => ("elastic_tosca", "tosca_noniso_5k"),
+                ToscaStart::Bcicp => ("elastic_tosca_bcicp", "tosca_noniso_5k from BCICP"),
+            };
+            md += &curves(fig, title, &all, start.rows())?;
         } else {
             let (intra, inter): (Vec<&Value>, Vec<&Value>) =
                 done.values().partition(|v| v["model"] == "injective");
@@ -481,7 +545,9 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             t_ds.elapsed().as_secs_f64()
         );
         write_section(
-            if ds == Dataset::ToscaNoniso5k {
+            if ds == Dataset::ToscaNoniso5k && start == ToscaStart::Bcicp {
+                "40c_elastic_tosca_bcicp"
+            } else if ds == Dataset::ToscaNoniso5k {
                 "40_elastic"
             } else {
                 "40b_elastic_faust"
