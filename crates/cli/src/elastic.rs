@@ -63,7 +63,7 @@ pub struct Args {
     pub fresh_memory: bool,
     /// A deformed face below this fraction of its reference area is degenerate and its edges
     /// leave the bending sum (default 1e-3; docs/architecture.md, Elastic, "Sliver faces").
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = noniso_refine::elastic::ElasticOptions::default().degenerate)]
     pub degenerate: f64,
     /// Map files are 1-based.
     #[arg(long)]
@@ -97,6 +97,19 @@ fn terms_json(t: &DirectionTerms) -> serde_json::Value {
         "evaluations": t.evaluations,
         "grad_norm": t.grad_norm,
     })
+}
+
+/// A degenerate-face threshold given on the command line: a fraction of the reference area in
+/// [0, 1), or an error naming the flag.
+pub(crate) fn degenerate_flag(flag: &str, v: f64) -> Result<f64, CliError> {
+    if (0.0..1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{flag} {v}: expected a fraction of the reference area in [0, 1) (default 1e-3)"
+        )
+        .into())
+    }
 }
 
 pub fn run(a: Args) -> Result<ExitCode, CliError> {
@@ -134,14 +147,7 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
         b => return Err(format!("--bending-weight {b:?}: expected thesis or goast").into()),
     };
     opts.warm_memory = !a.fresh_memory;
-    if !(0.0..1.0).contains(&a.degenerate) {
-        return Err(format!(
-            "--degenerate {}: expected a fraction of the reference area in [0, 1) (default 1e-3)",
-            a.degenerate
-        )
-        .into());
-    }
-    opts.degenerate = a.degenerate;
+    opts.degenerate = degenerate_flag("--degenerate", a.degenerate)?;
     let bij = opts.model == Model::Bijective;
     if bij && (a.reverse.is_none() || a.reverse_out.is_none()) {
         return Err("the bijective model needs --reverse INIT21 and --reverse-out MAP21 (or use --injective)".into());

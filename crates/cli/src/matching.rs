@@ -101,6 +101,10 @@ pub struct Args {
     /// as the stage before it gave it).
     #[arg(long)]
     pub elastic_injective: bool,
+    /// Degenerate-face threshold of the `elastic` method: a deformed face below this fraction
+    /// of its reference area leaves the bending sum (as `noniso elastic --degenerate`).
+    #[arg(long, default_value_t = noniso_refine::elastic::ElasticOptions::default().degenerate)]
+    pub elastic_degenerate: f64,
     #[command(flatten)]
     pub bases: BasisFlags,
     /// Output map M1 → M2: a precise map when the last method gives one, else a vertex map;
@@ -212,6 +216,8 @@ pub fn run_match(a: Args) -> Result<ExitCode, CliError> {
     if a.elastic_injective {
         opts.elastic.model = noniso_refine::elastic::Model::Injective;
     }
+    opts.elastic.degenerate =
+        crate::elastic::degenerate_flag("--elastic-degenerate", a.elastic_degenerate)?;
     opts.reverse = a.reverse_output.is_some();
     let init = if let Some(l) = &a.landmarks {
         Init::Landmarks(read_landmarks(l, a.one_based, &src, &tgt)?)

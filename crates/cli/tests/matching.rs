@@ -545,6 +545,26 @@ fn elastic_improves_a_perturbed_map_and_refuses_mismatched_inputs() {
         out.status.code() == Some(2) && msg.contains("--degenerate"),
         "{msg}"
     );
+    // The same threshold as a stage of `noniso match`.
+    let out = bin()
+        .arg("match")
+        .arg(&s)
+        .arg(&t)
+        .args([
+            "--method",
+            "zoomout,rhm,elastic",
+            "--elastic-degenerate",
+            "1.5",
+            "-o",
+        ])
+        .arg(d.join("keep"))
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(2) && msg.contains("--elastic-degenerate"),
+        "{msg}"
+    );
     assert_eq!(
         std::fs::read_to_string(d.join("keep")).unwrap(),
         "old contents"
