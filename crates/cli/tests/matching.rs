@@ -446,15 +446,20 @@ fn elastic_improves_a_perturbed_map_and_refuses_mismatched_inputs() {
         d.join("e21.precise"),
         d.join("v12.obj"),
     );
-    let v = json(
-        &bin()
-            .arg("elastic")
+    // `noniso elastic SRC TGT --map P12 --reverse P21`, the rest to be added.
+    let elastic_cmd = || {
+        let mut c = bin();
+        c.arg("elastic")
             .arg(&s)
             .arg(&t)
             .arg("--map")
             .arg(&p12)
             .arg("--reverse")
-            .arg(&p21)
+            .arg(&p21);
+        c
+    };
+    let v = json(
+        &elastic_cmd()
             .args(["--iterations", "40", "-o"])
             .arg(&o)
             .arg("--reverse-out")
@@ -524,50 +529,32 @@ fn elastic_improves_a_perturbed_map_and_refuses_mismatched_inputs() {
         std::fs::read_to_string(d.join("keep")).unwrap(),
         "old contents"
     );
-    // A degenerate threshold that is no fraction of an area is refused, naming the flag.
-    let out = bin()
-        .arg("elastic")
-        .arg(&s)
-        .arg(&t)
-        .arg("--map")
-        .arg(&p12)
-        .arg("--reverse")
-        .arg(&p21)
-        .arg("--degenerate=nan")
-        .arg("-o")
-        .arg(d.join("keep"))
-        .arg("--reverse-out")
-        .arg(d.join("x21"))
-        .output()
-        .unwrap();
-    let msg = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.code() == Some(2) && msg.contains("--degenerate"),
-        "{msg}"
+    // A degenerate threshold that is no fraction of an area is refused, naming the flag, by
+    // `noniso elastic` and by the elastic stage of `noniso match`; the output is kept.
+    let refused = |cmd: &mut std::process::Command, flag: &str| {
+        let out = cmd.arg("-o").arg(d.join("keep")).output().unwrap();
+        let msg = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.code() == Some(2) && msg.contains(flag), "{msg}");
+        assert_eq!(
+            std::fs::read_to_string(d.join("keep")).unwrap(),
+            "old contents"
+        );
+    };
+    refused(
+        elastic_cmd()
+            .arg("--degenerate=nan")
+            .arg("--reverse-out")
+            .arg(d.join("x21")),
+        "--degenerate",
     );
-    // The same threshold as a stage of `noniso match`.
-    let out = bin()
-        .arg("match")
-        .arg(&s)
-        .arg(&t)
-        .args([
+    refused(
+        bin().arg("match").arg(&s).arg(&t).args([
             "--method",
             "zoomout,rhm,elastic",
             "--elastic-degenerate",
             "1.5",
-            "-o",
-        ])
-        .arg(d.join("keep"))
-        .output()
-        .unwrap();
-    let msg = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.code() == Some(2) && msg.contains("--elastic-degenerate"),
-        "{msg}"
-    );
-    assert_eq!(
-        std::fs::read_to_string(d.join("keep")).unwrap(),
-        "old contents"
+        ]),
+        "--elastic-degenerate",
     );
     // The bijective model without a reverse map; an output naming an input; two outputs alike.
     let out = bin()
