@@ -11,7 +11,7 @@ use noniso_match::batch::{
 };
 use serde_json::json;
 
-use crate::common::MeshFlags;
+use crate::common::{MeshFlags, RefineFlags};
 use crate::util::{CliError, print_json};
 
 /// Arguments of `noniso batch`.
@@ -66,6 +66,8 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub refine: RefineFlags,
     #[command(flatten)]
     pub mesh_flags: MeshFlags,
 }
@@ -138,6 +140,7 @@ pub fn run(a: Args) -> Result<ExitCode, CliError> {
     opts.matching.k = a.k;
     opts.matching.k0 = a.k0;
     opts.matching.zoomout_step = a.step;
+    a.refine.apply(&mut opts.matching)?;
     opts.jobs = a.jobs.max(1);
     opts.ground_truth = a.gt_dir.clone().map(GroundTruthDir);
     opts.repair = a.mesh_flags.repair;

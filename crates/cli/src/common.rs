@@ -181,3 +181,53 @@ pub fn write_fmap(path: &Path, m: &Mat<f64>) -> Result<(), CliError> {
     npy::write_npy(path, &[r, c], &d)?;
     Ok(())
 }
+
+/// The flags of the joint refinement stages (`rhm`, `elastic`) of a method chain, shared by
+/// `noniso match` and `noniso batch`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RefineFlags {
+    /// Maximum iterations N of the `rhm` method (§3.3.1).
+    #[arg(long, default_value_t = 200)]
+    pub rhm_iterations: usize,
+    /// Vertex-to-vertex P-steps for the first N iterations of `rhm` (its final maps are
+    /// precise).
+    #[arg(long, default_value_t = 0)]
+    pub rhm_fast_start: usize,
+    /// Outer iterations K of the `elastic` method (Alg. 4.1).
+    #[arg(long, default_value_t = 300)]
+    pub elastic_iterations: usize,
+    /// η of the `elastic` method: 0.1 strongly non-isometric, 0.01 FAUST intra, 0.001 FAUST
+    /// inter, 0.002 otherwise (§4.5).
+    #[arg(long, default_value_t = 0.002)]
+    pub elastic_eta: f64,
+    /// The injective model E_inj (4.4) for the `elastic` method (the reverse map is then left
+    /// as the stage before it gave it).
+    #[arg(long)]
+    pub elastic_injective: bool,
+    /// Degenerate-face threshold of the `elastic` method: a deformed face below this fraction
+    /// of its reference area leaves the bending sum (as `noniso elastic --degenerate`).
+    #[arg(long, default_value_t = noniso_refine::elastic::ElasticOptions::default().degenerate)]
+    pub elastic_degenerate: f64,
+}
+
+impl RefineFlags {
+    /// Sets the `rhm` and `elastic` stage options of `opts` from the flags.
+    pub fn apply(&self, opts: &mut noniso_match::MatchOptions) -> Result<(), CliError> {
+        opts.rhm = opts
+            .rhm
+            .clone()
+            .with_iterations(self.rhm_iterations)
+            .with_fast_start(self.rhm_fast_start);
+        opts.elastic = opts
+            .elastic
+            .clone()
+            .with_iterations(self.elastic_iterations)
+            .with_eta(self.elastic_eta);
+        if self.elastic_injective {
+            opts.elastic.model = noniso_refine::elastic::Model::Injective;
+        }
+        opts.elastic.degenerate =
+            crate::elastic::degenerate_flag("--elastic-degenerate", self.elastic_degenerate)?;
+        Ok(())
+    }
+}

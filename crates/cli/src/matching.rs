@@ -13,8 +13,8 @@ use noniso_spectral::fmap::VertexRecovery;
 use serde_json::json;
 
 use crate::common::{
-    BasisFlags, MeshFlags, load_connected, load_shape, read_fmap, read_landmarks, read_map,
-    write_map,
+    BasisFlags, MeshFlags, RefineFlags, load_connected, load_shape, read_fmap, read_landmarks,
+    read_map, write_map,
 };
 use crate::util::{CliError, print_json};
 
@@ -83,28 +83,8 @@ pub struct Args {
     /// Iterations of the `icp` method.
     #[arg(long, default_value_t = 10)]
     pub icp: usize,
-    /// Maximum iterations N of the `rhm` method (§3.3.1).
-    #[arg(long, default_value_t = 200)]
-    pub rhm_iterations: usize,
-    /// Vertex-to-vertex P-steps for the first N iterations of `rhm` (its final maps are
-    /// precise).
-    #[arg(long, default_value_t = 0)]
-    pub rhm_fast_start: usize,
-    /// Outer iterations K of the `elastic` method (Alg. 4.1).
-    #[arg(long, default_value_t = 300)]
-    pub elastic_iterations: usize,
-    /// η of the `elastic` method: 0.1 strongly non-isometric, 0.01 FAUST intra, 0.001 FAUST
-    /// inter, 0.002 otherwise (§4.5).
-    #[arg(long, default_value_t = 0.002)]
-    pub elastic_eta: f64,
-    /// The injective model E_inj (4.4) for the `elastic` method (the reverse map is then left
-    /// as the stage before it gave it).
-    #[arg(long)]
-    pub elastic_injective: bool,
-    /// Degenerate-face threshold of the `elastic` method: a deformed face below this fraction
-    /// of its reference area leaves the bending sum (as `noniso elastic --degenerate`).
-    #[arg(long, default_value_t = noniso_refine::elastic::ElasticOptions::default().degenerate)]
-    pub elastic_degenerate: f64,
+    #[command(flatten)]
+    pub refine: RefineFlags,
     #[command(flatten)]
     pub bases: BasisFlags,
     /// Output map M1 → M2: a precise map when the last method gives one, else a vertex map;
@@ -204,20 +184,7 @@ pub fn run_match(a: Args) -> Result<ExitCode, CliError> {
         .with_iterations(a.icp)
         .with_recovery(a.recovery.into());
     opts.dnd = opts.dnd.with_k(a.dnd_k1, a.dnd_k2).with_icp(a.dnd_icp);
-    opts.rhm = opts
-        .rhm
-        .with_iterations(a.rhm_iterations)
-        .with_fast_start(a.rhm_fast_start);
-    opts.elastic = opts
-        .elastic
-        .clone()
-        .with_iterations(a.elastic_iterations)
-        .with_eta(a.elastic_eta);
-    if a.elastic_injective {
-        opts.elastic.model = noniso_refine::elastic::Model::Injective;
-    }
-    opts.elastic.degenerate =
-        crate::elastic::degenerate_flag("--elastic-degenerate", a.elastic_degenerate)?;
+    a.refine.apply(&mut opts)?;
     opts.reverse = a.reverse_output.is_some();
     let init = if let Some(l) = &a.landmarks {
         Init::Landmarks(read_landmarks(l, a.one_based, &src, &tgt)?)

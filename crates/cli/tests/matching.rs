@@ -337,6 +337,12 @@ fn batch_resumes_after_a_killed_run_and_shards_cover_every_pair_once() {
     let bad = batch(&list, &d.join("bad"), &["--shard", "3/2"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("I/N"));
+    // The joint stages' flags are shared with `noniso match` and checked the same way, before
+    // any output exists.
+    let bad = batch(&list, &d.join("bad"), &["--elastic-degenerate", "1"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--elastic-degenerate"));
+    assert!(!d.join("bad").exists());
 }
 
 /// `noniso rhm` from landmarks writes both precise maps with a JSON history, and refuses
