@@ -192,7 +192,8 @@ pub fn run_bench(args: &[String]) -> Result<(), String> {
                     );
                 }
             }
-            std::fs::write(h, tsv).map_err(|e| format!("{}: {e}", h.display()))?;
+            noniso_mesh::io::atomic_write(h, tsv.as_bytes())
+                .map_err(|e| format!("{}: {e}", h.display()))?;
         }
         let e0 = b
             .evaluate_with(&PointwiseMap::Precise(start.p12.clone()), Some(&map21))

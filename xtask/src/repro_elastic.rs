@@ -41,47 +41,68 @@ fn s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
-const TOSCA_ROWS: [&str; 6] = [
-    "WKSini_direct (published)",
-    "WKSini → zoomout",
-    "WKSini → zoomout,dnd",
-    "WKSini → rhm",
-    "WKSini → rhm,elastic",
-    "WKSini_direct_BCICP (published)",
-];
+/// The refinements of the TOSCA table, in row order, each run from the published start.
+const TOSCA_STAGES: [&str; 4] = ["zoomout", "zoomout,dnd", "rhm", "rhm,elastic"];
 
-/// The rows of the TOSCA table started from the published BCICP maps (`--tosca-start bcicp`):
-/// every method refines the same, mostly right start, as Table 4.1 starts every method from HOT.
-const TOSCA_BCICP_ROWS: [&str; 5] = [
-    "WKSini_direct_BCICP (published)",
-    "BCICP → zoomout",
-    "BCICP → zoomout,dnd",
-    "BCICP → rhm",
-    "BCICP → rhm,elastic",
-];
-
-/// Which published TOSCA maps the refinements start from.
+/// Which published TOSCA maps the refinements start from, and everything of the section that
+/// depends on it.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum ToscaStart {
-    /// WKSini_direct, the published initialization (the default).
+    /// WKSini_direct, the published initialization (the default); BCICP is a row beside it.
     Wksini,
-    /// WKSini_direct_BCICP, the published BCICP refinement of it.
+    /// WKSini_direct_BCICP (`--tosca-start bcicp`): every method refines the same, mostly
+    /// right start, as Table 4.1 starts every method from HOT.
     Bcicp,
 }
 
 impl ToscaStart {
-    /// The published method name and the row prefix.
-    fn names(self) -> (&'static str, &'static str) {
+    /// The published method name of the start.
+    fn published(self) -> &'static str {
         match self {
-            ToscaStart::Wksini => ("WKSini_direct", "WKSini"),
-            ToscaStart::Bcicp => ("WKSini_direct_BCICP", "BCICP"),
+            ToscaStart::Wksini => "WKSini_direct",
+            ToscaStart::Bcicp => "WKSini_direct_BCICP",
         }
     }
 
-    fn rows(self) -> &'static [&'static str] {
+    /// The row of a published map, or of `stage` run from this start.
+    fn row(self, stage: Option<&str>) -> String {
+        match (stage, self) {
+            (None, _) => format!("{} (published)", self.published()),
+            (Some(st), ToscaStart::Wksini) => format!("WKSini → {st}"),
+            (Some(st), ToscaStart::Bcicp) => format!("BCICP → {st}"),
+        }
+    }
+
+    /// The table's rows in order: the start, its refinements, and (from WKSini) BCICP.
+    fn rows(self) -> Vec<String> {
+        let mut r = vec![self.row(None)];
+        r.extend(TOSCA_STAGES.iter().map(|st| self.row(Some(st))));
+        if self == ToscaStart::Wksini {
+            r.push(ToscaStart::Bcicp.row(None));
+        }
+        r
+    }
+
+    /// Suffix of the log key, the section id, its heading's qualifier, the curves' file prefix
+    /// and their title.
+    fn section(
+        self,
+    ) -> (
+        &'static str,
+        &'static str,
+        &'static str,
+        &'static str,
+        &'static str,
+    ) {
         match self {
-            ToscaStart::Wksini => &TOSCA_ROWS,
-            ToscaStart::Bcicp => &TOSCA_BCICP_ROWS,
+            ToscaStart::Wksini => ("", "40_elastic", "", "elastic_tosca", "tosca_noniso_5k"),
+            ToscaStart::Bcicp => (
+                "-bcicp",
+                "40c_elastic_tosca_bcicp",
+                " from the BCICP maps",
+                "elastic_tosca_bcicp",
+                "tosca_noniso_5k from BCICP",
+            ),
         }
     }
 }
@@ -166,10 +187,9 @@ fn one_pair(
     if ds == Dataset::ToscaNoniso5k {
         eta = 0.1;
         opts.elastic = opts.elastic.clone().with_eta(eta);
-        let (published, pre) = start.names();
-        let w12 = bp.published_map(published).map_err(s)?;
-        let w21 = bp.published_reverse_map(published).map_err(s)?;
-        put(&format!("{published} (published)"), &w12, &w21, 0.0)?;
+        let w12 = bp.published_map(start.published()).map_err(s)?;
+        let w21 = bp.published_reverse_map(start.published()).map_err(s)?;
+        put(&start.row(None), &w12, &w21, 0.0)?;
         let init = Init::Pointwise {
             map12: w12,
             map21: Some(w21),
@@ -185,13 +205,13 @@ fn one_pair(
                 })
         };
         put(
-            &format!("{pre} → zoomout"),
+            &start.row(Some("zoomout")),
             &r.stage_maps[0],
             &r.stage_maps21[0],
             t(0),
         )?;
         put(
-            &format!("{pre} → zoomout,dnd"),
+            &start.row(Some("zoomout,dnd")),
             &r.stage_maps[1],
             &r.stage_maps21[1],
             t(1),
@@ -199,21 +219,22 @@ fn one_pair(
         let re = Stage::parse_chain("rhm,elastic").map_err(s)?;
         let r = run(p, &init, &re, &opts, &mut |_| {}).map_err(s)?;
         put(
-            &format!("{pre} → rhm"),
+            &start.row(Some("rhm")),
             &r.stage_maps[0],
             &r.stage_maps21[0],
             stage_seconds(&r, 0),
         )?;
         put(
-            &format!("{pre} → rhm,elastic"),
+            &start.row(Some("rhm,elastic")),
             &r.stage_maps[1],
             &r.stage_maps21[1],
             stage_seconds(&r, 0) + stage_seconds(&r, 1),
         )?;
         if start == ToscaStart::Wksini {
-            let c12 = bp.published_map("WKSini_direct_BCICP").map_err(s)?;
-            let c21 = bp.published_reverse_map("WKSini_direct_BCICP").map_err(s)?;
-            put("WKSini_direct_BCICP (published)", &c12, &c21, 0.0)?;
+            let c = ToscaStart::Bcicp;
+            let c12 = bp.published_map(c.published()).map_err(s)?;
+            let c21 = bp.published_reverse_map(c.published()).map_err(s)?;
+            put(&c.row(None), &c12, &c21, 0.0)?;
         }
     } else {
         let intra = subject(a).is_some() && subject(a) == subject(b);
@@ -383,11 +404,7 @@ fn cache_key(ds: Dataset, k: usize, warm: bool, start: ToscaStart) -> String {
             ds.dir_name()
         )
     } else {
-        let from = if start == ToscaStart::Bcicp {
-            "-bcicp"
-        } else {
-            ""
-        };
+        let from = start.section().0;
         format!("{}-{k}{memory}-deg{deg:e}{from}", ds.dir_name())
     }
 }
@@ -403,10 +420,18 @@ fn method(ds: Dataset, k: usize, warm: bool, start: ToscaStart) -> String {
     let mut m = format!(
         "Each row is a pair of maps M1 → M2 and M2 → M1. Elastic: Alg. 4.1 with the paper's α = 20, β 1e3 → 2e5 over 200 of K = {k} outer iterations, γ = 2e4, cosine bending with d̂ = (â + â′)/3 as printed, {memory}, faces below {deg:e} of their reference area out of the bending sum (the default since 2026-12-25, was 1e-6); RHM with its paper defaults; ZoomOut 20 → 80 in steps of 2; DND at 60 × 50. Errors ÷ √area against the sparse ground truth (means over pairs); conformal (σ1/σ2 + σ2/σ1 − 2) and area (|log(a/â)|, unit areas) distortion: medians over pairs of the per-pair medians; mean-curvature error: ‖P12 H2 − H1‖ in the lumped norm on unit-area meshes, summed over the pairs of a set as in Table 4.1 and averaged; H from a robust least-squares fit of the shape operator to the normal variation over each vertex's 2-ring (after [KSNS07], which the thesis uses; fixed ring instead of its adaptive neighbourhood), and in the `_cotan` column from the cotangent formula, which the tables before 2026-12-24 used. Seconds per pair of the stages, both directions. "
     );
-    if ds == Dataset::ToscaNoniso5k && start == ToscaStart::Bcicp {
-        m.push_str("SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published WKSini_direct_BCICP maps in both directions, so that every method refines the same mostly right start, as Table 4.1 starts every method from HOT (not available here); elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n");
-    } else if ds == Dataset::ToscaNoniso5k {
-        m.push_str("SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published WKSini_direct maps in both directions; elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n");
+    if ds == Dataset::ToscaNoniso5k {
+        let why = match start {
+            ToscaStart::Wksini => "",
+            ToscaStart::Bcicp => {
+                ", so that every method refines the same mostly right start, as Table 4.1 starts every method from HOT (not available here)"
+            }
+        };
+        let _ = write!(
+            m,
+            "SHREC'07 is not in the shared data; the class pair sets of TOSCA non-iso stand in for its classes. Starts: the published {} maps in both directions{why}; elastic is E_bij with η = 0.1 (the thesis's value for strongly non-isometric pairs) from RHM's two maps (the pipeline's `rhm,elastic`).\n\n",
+            start.published()
+        );
     } else {
         let (o, st) = start_weights();
         let _ = write!(
@@ -466,13 +491,20 @@ pub fn run_repro(args: &[&str]) -> R<()> {
     for (ds, n) in sets {
         let t_ds = Instant::now();
         let mut md = String::new();
-        md.push_str(if ds == Dataset::ToscaNoniso5k && start == ToscaStart::Bcicp {
-            "## elastic: elastic correspondence on TOSCA non-iso from the BCICP maps (thesis Table 4.1 analogue, one start for all)\n\n"
-        } else if ds == Dataset::ToscaNoniso5k {
-            "## elastic: elastic correspondence on TOSCA non-iso (thesis Table 4.1 analogue)\n\n"
+        let (_, tosca_id, from, fig, title) = start.section();
+        if ds == Dataset::ToscaNoniso5k {
+            let one = if from.is_empty() {
+                ""
+            } else {
+                ", one start for all"
+            };
+            let _ = write!(
+                md,
+                "## elastic: elastic correspondence on TOSCA non-iso{from} (thesis Table 4.1 analogue{one})\n\n"
+            );
         } else {
-            "## elastic: elastic correspondence on FAUST (thesis fig4.9)\n\n"
-        });
+            md.push_str("## elastic: elastic correspondence on FAUST (thesis fig4.9)\n\n");
+        }
         md += &method(ds, k, warm, start);
         let paths = DatasetPaths::new(&root, ds);
         let list = read_test_pairs(paths.test_pairs()).map_err(s)?;
@@ -518,16 +550,14 @@ pub fn run_repro(args: &[&str]) -> R<()> {
                     .or_default()
                     .push(v);
             }
+            let rows = start.rows();
+            let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
             for (g, vals) in &groups {
-                md += &table(g, vals, start.rows());
+                md += &table(g, vals, &rows);
                 md.push('\n');
             }
             let all: Vec<&Value> = done.values().collect();
-            let (fig, title) = match start {
-                ToscaStart::Wksini => ("elastic_tosca", "tosca_noniso_5k"),
-                ToscaStart::Bcicp => ("elastic_tosca_bcicp", "tosca_noniso_5k from BCICP"),
-            };
-            md += &curves(fig, title, &all, start.rows())?;
+            md += &curves(fig, title, &all, &rows)?;
         } else {
             let (intra, inter): (Vec<&Value>, Vec<&Value>) =
                 done.values().partition(|v| v["model"] == "injective");
@@ -545,10 +575,8 @@ pub fn run_repro(args: &[&str]) -> R<()> {
             t_ds.elapsed().as_secs_f64()
         );
         write_section(
-            if ds == Dataset::ToscaNoniso5k && start == ToscaStart::Bcicp {
-                "40c_elastic_tosca_bcicp"
-            } else if ds == Dataset::ToscaNoniso5k {
-                "40_elastic"
+            if ds == Dataset::ToscaNoniso5k {
+                tosca_id
             } else {
                 "40b_elastic_faust"
             },

@@ -105,8 +105,9 @@ pub(crate) fn degenerate_flag(flag: &str, v: f64) -> Result<f64, CliError> {
     if (0.0..1.0).contains(&v) {
         Ok(v)
     } else {
+        let default = noniso_refine::elastic::ElasticOptions::default().degenerate;
         Err(format!(
-            "{flag} {v}: expected a fraction of the reference area in [0, 1) (default 1e-3)"
+            "{flag} {v}: expected a fraction of the reference area in [0, 1) (default {default:e})"
         )
         .into())
     }
